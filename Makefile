@@ -1,0 +1,28 @@
+# Two commands do everything: `make demo` and `make test` (each creates .venv when missing).
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test bench lint clean
+
+$(STAMP): pyproject.toml constraints.txt
+	test -d $(VENV) || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[dev,minari]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python scripts/gridworld_icvf.py --out results/gridworld
+
+test: $(STAMP)
+	$(BIN)/python -m pytest tests
+
+bench: $(STAMP)
+	$(BIN)/python scripts/bench_pretrain.py --json results/bench_pretrain.json
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) results

@@ -1,0 +1,102 @@
+"""The checkpoint format shared by every representation method: atomic writes, validated reads.
+
+A checkpoint is a ``torch.save`` dict holding plain data only (readable with ``weights_only``):
+the method name, its config, the observation space it was trained on, the network weights and,
+for resuming, the target network, optimizer and RNG states.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.preprocessing import is_image_space
+
+FORMAT = "sb3-icvf-checkpoint"
+VERSION = 1
+REQUIRED_KEYS = ("format", "version", "method", "config", "observation_space", "features_dim", "network")
+
+
+def atomic_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then rename: a crash never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            th.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def space_to_dict(space: gym.spaces.Box) -> dict[str, Any]:
+    """A Box as plain data (shape, dtype, bounds) for the checkpoint."""
+    if not isinstance(space, gym.spaces.Box):
+        raise TypeError(f"only Box observation spaces are supported, got {space}")
+    return {
+        "shape": list(space.shape),
+        "dtype": str(np.dtype(space.dtype)),
+        "low": th.from_numpy(np.array(space.low)),
+        "high": th.from_numpy(np.array(space.high)),
+    }
+
+
+def dict_to_space(d: dict[str, Any]) -> gym.spaces.Box:
+    """Inverse of :func:`space_to_dict`."""
+    dtype = np.dtype(d["dtype"])
+    return gym.spaces.Box(
+        low=d["low"].numpy().astype(dtype), high=d["high"].numpy().astype(dtype), shape=tuple(d["shape"]), dtype=dtype
+    )
+
+
+def describe_space(space: gym.spaces.Box) -> str:
+    """Short human description used in error messages."""
+    kind = "image" if is_image_space(space, check_channels=False) else "vector"
+    return f"{kind} {tuple(space.shape)} {np.dtype(space.dtype)}"
+
+
+def check_space_compatible(trained: gym.spaces.Box, given: gym.spaces.Space, what: str = "checkpoint") -> None:
+    """Raise a clear error unless ``given`` has the shape, dtype and image-ness ``trained`` had."""
+    if not isinstance(given, gym.spaces.Box):
+        raise ValueError(f"the {what} was trained on {describe_space(trained)} observations, got {given}")
+    same = (
+        tuple(trained.shape) == tuple(given.shape)
+        and np.dtype(trained.dtype) == np.dtype(given.dtype)
+        and is_image_space(trained, check_channels=False) == is_image_space(given, check_channels=False)
+    )
+    if not same:
+        raise ValueError(
+            f"observation space mismatch: the {what} was trained on {describe_space(trained)} "
+            f"observations, but this one is {describe_space(given)}"
+        )
+
+
+def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[str, Any]:
+    """Read and validate a checkpoint; missing, corrupt or foreign files raise errors naming ``path``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        ckpt = th.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for truncated or foreign files
+        raise ValueError(f"{path} is not a readable sb3-icvf checkpoint ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise ValueError(f"{path} is not an sb3-icvf checkpoint (no '{FORMAT}' format marker)")
+    missing = [k for k in REQUIRED_KEYS if k not in ckpt]
+    if missing:
+        raise ValueError(f"checkpoint {path} lacks the keys {missing}")
+    if ckpt["version"] > VERSION:
+        raise ValueError(f"checkpoint {path} has format version {ckpt['version']}; this library reads <= {VERSION}")
+    if method is not None and ckpt["method"] != method:
+        raise ValueError(f"checkpoint {path} holds method {ckpt['method']!r}, expected {method!r}")
+    return ckpt

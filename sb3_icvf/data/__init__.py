@@ -1,0 +1,5 @@
+"""Datasets and samplers for ICVF pre-training."""
+
+from .passive import PassiveDataset
+
+__all__ = ["PassiveDataset"]

@@ -1,0 +1,436 @@
+"""Observation-only ("passive") datasets: frames plus episode boundaries, the input of ICVF pre-training.
+
+Observations are stored once, as given (uint8 images keep their on-disk layout, possibly a memmap);
+``get`` gathers a batch in the layout SB3 policies expect (channel-first uint8 images, float32 vectors).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sb3_icvf.data import io
+
+IMAGE_LAYOUTS = ("chw", "hwc")
+_FLOAT_DTYPES = (np.float16, np.float32, np.float64)
+_CHANNELS = (1, 3, 4)
+_MAX_STACKED_CHANNELS = 16
+_FINITE_CHECK_BYTES = 64 << 20
+
+
+def detect_image_layout(frame_shape: tuple[int, ...]) -> str:
+    """Guess ``"hwc"`` or ``"chw"`` for one frame shape ``(A, B, C)`` from which axis looks like channels.
+
+    The last axis wins if it has 1, 3 or 4 entries, then the first; otherwise a small axis (<= 16, a frame
+    stack) facing a large one. Anything else raises ValueError.
+    """
+    first, last = frame_shape[0], frame_shape[-1]
+    if last in _CHANNELS:
+        return "hwc"
+    if first in _CHANNELS:
+        return "chw"
+    if first <= _MAX_STACKED_CHANNELS < last:
+        return "chw"
+    if last <= _MAX_STACKED_CHANNELS < first:
+        return "hwc"
+    raise ValueError(
+        f"cannot find the channel axis of images of shape {frame_shape}; pass image_layout='chw' or 'hwc'"
+    )
+
+
+def _as_bool_flags(values: Any, name: str, n: int) -> np.ndarray:
+    """Validate a boolean-like (bool or 0/1) vector of length ``n`` and return a fresh bool copy."""
+    arr = np.asarray(values)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    if len(arr) != n:
+        raise ValueError(f"{name} has {len(arr)} rows but observations has {n}")
+    if arr.dtype == bool:
+        return arr.copy()
+    if arr.dtype.kind not in "iuf" or not np.all((arr == 0) | (arr == 1)):
+        raise TypeError(f"{name} must be boolean-like (bool or 0/1 values), got dtype {arr.dtype}")
+    return arr.astype(bool)
+
+
+def _first_nonfinite_row(obs: np.ndarray) -> int | None:
+    """Index of the first row holding NaN/Inf, scanning in chunks so a large memmap is never copied whole."""
+    row_bytes = max(1, obs[0].nbytes)
+    step = max(1, _FINITE_CHECK_BYTES // row_bytes)
+    axes = tuple(range(1, obs.ndim))
+    for start in range(0, len(obs), step):
+        ok = np.isfinite(obs[start : start + step]).all(axis=axes)
+        if not ok.all():
+            return start + int(np.argmin(ok))
+    return None
+
+
+class PassiveDataset:
+    """Frames of consecutive time steps with episode ends; ``i -> i + 1`` is a transition unless ``episode_ends[i]``.
+
+    Storage rules (no copy of ``observations`` unless listed): uint8 ``(N, H, W, C)`` / ``(N, C, H, W)`` are
+    images (layout ``"auto"``-detected or given); uint8 ``(N, H, W)`` is grayscale, viewed as ``(N, 1, H, W)``;
+    other uint8 arrays (e.g. ``(N, D)``, or any with ``image_layout=None``) are vectors cast to float32 by
+    ``get``. float32/float16 are kept, float64 is converted to float32 once (a copy). ``episode_ends`` is
+    copied and its last row forced True. ``check_finite=False`` skips the NaN/Inf scan (a full read).
+    """
+
+    def __init__(
+        self,
+        observations: np.ndarray,
+        episode_ends: np.ndarray,
+        *,
+        image_layout: str | None = "auto",
+        sources: np.ndarray | None = None,
+        source_names: Sequence[str] | None = None,
+        metadata: dict[str, Any] | None = None,
+        observation_space: spaces.Box | None = None,
+        check_finite: bool = True,
+    ) -> None:
+        obs = observations if isinstance(observations, np.ndarray) else np.asarray(observations)
+        if obs.ndim < 2:
+            raise ValueError(
+                f"observations must have shape (N, ...) with at least 2 dimensions, got shape {obs.shape}"
+            )
+        if len(obs) == 0:
+            raise ValueError(f"empty dataset: observations has 0 rows (shape {obs.shape})")
+        if image_layout not in (*IMAGE_LAYOUTS, "auto", None):
+            raise ValueError(f"image_layout must be 'auto', 'chw', 'hwc' or None, got {image_layout!r}")
+        is_float = obs.dtype in _FLOAT_DTYPES
+        if not is_float and obs.dtype != np.uint8:
+            raise TypeError(f"observations must be uint8 or float16/32/64, got dtype {obs.dtype}")
+
+        layout: str | None = None
+        if obs.dtype == np.uint8 and image_layout is not None and obs.ndim > 2:
+            if obs.ndim == 3:
+                obs, layout = np.expand_dims(obs, 1), "chw"  # grayscale: a view, not a copy
+            elif obs.ndim == 4:
+                layout = detect_image_layout(obs.shape[1:]) if image_layout == "auto" else image_layout
+            else:
+                raise ValueError(
+                    f"cannot read uint8 observations of shape {obs.shape} as images (expected (N, H, W), "
+                    "(N, H, W, C) or (N, C, H, W)); pass image_layout=None to treat them as vectors"
+                )
+        elif image_layout in IMAGE_LAYOUTS:
+            raise ValueError(
+                f"image_layout={image_layout!r} needs uint8 observations of rank 3 or 4, got {obs.dtype} {obs.shape}"
+            )
+        if obs.dtype == np.float64:
+            obs = obs.astype(np.float32)  # the one documented copy
+        if is_float and check_finite:
+            bad = _first_nonfinite_row(obs)
+            if bad is not None:
+                raise ValueError(f"observations contain NaN or Inf (first at row {bad})")
+
+        n = len(obs)
+        ends = _as_bool_flags(episode_ends, "episode_ends", n)
+        ends[-1] = True
+        ends.flags.writeable = False
+
+        if sources is None and source_names is not None:
+            if len(source_names) != 1:
+                raise ValueError(f"source_names has {len(source_names)} names but no sources were given")
+            sources = np.zeros(n, dtype=np.int16)
+        src = None
+        names = None
+        if sources is not None:
+            src = np.asarray(sources)
+            if src.ndim != 1 or len(src) != n:
+                raise ValueError(f"sources has shape {src.shape} but observations has {n} rows")
+            if src.dtype.kind not in "iu":
+                raise TypeError(f"sources must be integer labels, got dtype {src.dtype}")
+            lo, hi = int(src.min()), int(src.max())
+            names = (
+                [str(s) for s in source_names]
+                if source_names is not None
+                else [str(i) for i in range(hi + 1)]
+            )
+            if lo < 0 or hi >= len(names):
+                raise ValueError(f"sources span [{lo}, {hi}] but there are {len(names)} source names")
+            if len(set(names)) != len(names):
+                raise ValueError(f"source_names must be unique, got {names}")
+            if len(names) > np.iinfo(np.int16).max:
+                raise ValueError(f"too many sources for int16 labels: {len(names)}")
+            src = src.astype(np.int16)
+            src.flags.writeable = False
+
+        self.observations: np.ndarray = obs
+        self.episode_ends: np.ndarray = ends
+        self.sources: np.ndarray | None = src
+        self.source_names: list[str] | None = names
+        self.image_layout: str | None = layout
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self._observation_space = self._make_space(observation_space)
+        self._space_overridden = observation_space is not None
+        self._episode_last: np.ndarray | None = None
+        self._transition_indices: np.ndarray | None = None
+
+    def _make_space(self, override: spaces.Box | None) -> spaces.Box:
+        """Build the policy-facing space, or validate the user's override against the data."""
+        if self.image_layout is not None:
+            c_h_w = (
+                self.observations.shape[1:]
+                if self.image_layout == "chw"
+                else (self.observations.shape[3], *self.observations.shape[1:3])
+            )
+            space = spaces.Box(0, 255, tuple(int(d) for d in c_h_w), dtype=np.uint8)
+        else:
+            space = spaces.Box(
+                -np.inf, np.inf, tuple(int(d) for d in self.observations.shape[1:]), dtype=np.float32
+            )
+        if override is None:
+            return space
+        if (
+            not isinstance(override, spaces.Box)
+            or override.shape != space.shape
+            or override.dtype != space.dtype
+        ):
+            raise ValueError(
+                f"observation_space {override} does not match the data, which needs a {space.dtype} "
+                f"Box of shape {space.shape}"
+            )
+        return override
+
+    # ------------------------------------------------------------------------------------------ views
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    def __repr__(self) -> str:
+        return (
+            f"PassiveDataset(rows={len(self)}, episodes={self.num_episodes}, obs_shape={self.obs_shape}, "
+            f"image_layout={self.image_layout!r}, sources={self.source_names})"
+        )
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        """Observation space as SB3 policies see it: uint8 Box(0, 255, (C, H, W)) or float32 vectors."""
+        return self._observation_space
+
+    @property
+    def obs_shape(self) -> tuple[int, ...]:
+        """Shape of one observation returned by :meth:`get`."""
+        return self._observation_space.shape
+
+    def get(self, indices: np.ndarray) -> np.ndarray:
+        """Gather observations at ``indices`` in ``observation_space`` layout (uint8 CHW images, float32 vectors).
+
+        Only the gathered batch is transposed/cast, never the stored array.
+        """
+        batch = self.observations[np.asarray(indices)]
+        if self.image_layout == "hwc":
+            return np.ascontiguousarray(np.moveaxis(batch, -1, -3))
+        if self.image_layout == "chw":
+            return np.asarray(batch)
+        return np.asarray(batch, dtype=np.float32)
+
+    @property
+    def episode_last(self) -> np.ndarray:
+        """For each row, the index of the last row of its episode (int64, cached, read-only)."""
+        if self._episode_last is None:
+            ends = np.flatnonzero(self.episode_ends)
+            last = ends[np.searchsorted(ends, np.arange(len(self)))].astype(np.int64)
+            last.flags.writeable = False
+            self._episode_last = last
+        return self._episode_last
+
+    @property
+    def transition_indices(self) -> np.ndarray:
+        """Rows ``i`` whose successor ``i + 1`` is in the same episode (int64, cached, read-only)."""
+        if self._transition_indices is None:
+            idx = np.flatnonzero(~self.episode_ends).astype(np.int64)
+            idx.flags.writeable = False
+            self._transition_indices = idx
+        return self._transition_indices
+
+    @property
+    def num_episodes(self) -> int:
+        """Number of episodes (rows flagged in ``episode_ends``)."""
+        return int(np.count_nonzero(self.episode_ends))
+
+    def head(self, n: int) -> PassiveDataset:
+        """The first ``n`` rows (a view of the observations), with row ``n - 1`` ending an episode."""
+        if not 1 <= n <= len(self):
+            raise ValueError(f"head needs 1 <= n <= {len(self)}, got {n}")
+        return PassiveDataset(
+            self.observations[:n],
+            self.episode_ends[:n],
+            image_layout=self.image_layout,
+            sources=None if self.sources is None else self.sources[:n],
+            source_names=self.source_names,
+            metadata=self.metadata,
+            observation_space=self._observation_space if self._space_overridden else None,
+            check_finite=False,
+        )
+
+    # ----------------------------------------------------------------------------------- constructors
+
+    @classmethod
+    def from_arrays(
+        cls,
+        observations: np.ndarray,
+        episode_ends: np.ndarray | None = None,
+        *,
+        terminals: np.ndarray | None = None,
+        truncations: np.ndarray | None = None,
+        **kw: Any,
+    ) -> PassiveDataset:
+        """Build from arrays; ``episode_ends`` or ``terminals | truncations``; neither means one long episode."""
+        if episode_ends is not None and (terminals is not None or truncations is not None):
+            raise ValueError("pass either episode_ends or terminals/truncations, not both")
+        n = len(observations)
+        if episode_ends is None:
+            episode_ends = np.zeros(n, dtype=bool)
+            for name, flags in (("terminals", terminals), ("truncations", truncations)):
+                if flags is not None:
+                    episode_ends = episode_ends | _as_bool_flags(flags, name, n)
+        return cls(observations, episode_ends, **kw)
+
+    @classmethod
+    def from_npz(
+        cls, path: str | os.PathLike, *, mmap: bool = True, obs_key: str = "observations", **kw: Any
+    ) -> PassiveDataset:
+        """Read an npz with ``obs_key`` plus ``episode_ends``, ``dones`` or ``terminals``/``truncations``/``timeouts``.
+
+        With ``mmap`` the observations of an uncompressed npz are memory-mapped (read-only); compressed
+        archives are loaded into memory. Keys written by :meth:`save_npz` (sources, layout, metadata) are restored.
+        """
+        keys = io.npz_keys(path)
+        if obs_key not in keys:
+            raise KeyError(f"{path} has no {obs_key!r} array; keys present: {keys}")
+        end_keys = next(
+            (group for group in (["episode_ends"], ["dones"], ["dones_float"]) if group[0] in keys),
+            [k for k in ("terminals", "terminations", "truncations", "timeouts") if k in keys],
+        )
+        if not end_keys:
+            raise KeyError(
+                f"{path} has no episode boundaries: expected 'episode_ends', 'dones' or "
+                f"'terminals'/'truncations'/'timeouts'; keys present: {keys}"
+            )
+        extra = [
+            k
+            for k in (
+                "sources",
+                "source_names",
+                "image_layout",
+                "metadata",
+                "observation_low",
+                "observation_high",
+            )
+            if k in keys
+        ]
+        arrays = io.read_npz(path, [obs_key, *end_keys, *extra], mmap_keys={obs_key} if mmap else ())
+        ends = np.zeros(len(arrays[obs_key]), dtype=bool)
+        for k in end_keys:
+            ends |= _as_bool_flags(arrays[k], k, len(ends))
+        if "sources" in arrays:
+            kw.setdefault("sources", arrays["sources"])
+            if "source_names" in arrays:
+                kw.setdefault("source_names", [str(s) for s in arrays["source_names"]])
+        if "image_layout" in arrays:
+            kw.setdefault("image_layout", str(arrays["image_layout"]) or None)
+        if "metadata" in arrays:
+            kw.setdefault("metadata", io.loads_metadata(str(arrays["metadata"])))
+        if "observation_low" in arrays and "observation_high" in arrays:
+            low, high = arrays["observation_low"], arrays["observation_high"]
+            kw.setdefault("observation_space", spaces.Box(low, high, low.shape, dtype=low.dtype))
+        return cls(arrays[obs_key], ends, **kw)
+
+    def save_npz(self, path: str | os.PathLike, *, compress: bool = False) -> None:
+        """Write everything :meth:`from_npz` restores, atomically; uncompressed files can be memory-mapped back."""
+        arrays: dict[str, np.ndarray] = {
+            "observations": self.observations,
+            "episode_ends": self.episode_ends,
+            "image_layout": np.array(self.image_layout or ""),
+            "metadata": np.array(io.dumps_metadata(self.metadata)),
+        }
+        if self.sources is not None and self.source_names is not None:
+            arrays["sources"] = self.sources
+            arrays["source_names"] = np.array(self.source_names, dtype=str)
+        if self._space_overridden:
+            arrays["observation_low"] = self._observation_space.low
+            arrays["observation_high"] = self._observation_space.high
+        io.save_npz(path, arrays, compress=compress)
+
+    @classmethod
+    def from_minari(
+        cls, dataset_id_or_path: str | os.PathLike, *, obs_key: str | None = None, **kw: Any
+    ) -> PassiveDataset:
+        """Read a local Minari dataset (an id under ``MINARI_DATASETS_PATH`` or a dataset directory).
+
+        All T + 1 observations of each episode are kept, the last one ending the episode; dict observations
+        need ``obs_key``. The Minari id and env spec id go into ``metadata``.
+        """
+        obs, ends, meta = io.read_minari(dataset_id_or_path, obs_key=obs_key)
+        meta.update(kw.pop("metadata", None) or {})
+        return cls(obs, ends, metadata=meta, **kw)
+
+    @classmethod
+    def concatenate(
+        cls, datasets: Sequence[PassiveDataset], names: Sequence[str] | None = None
+    ) -> PassiveDataset:
+        """Stack datasets (a copy) with a source label per row, e.g. for cross-embodiment data.
+
+        Dataset ``i`` is labelled ``names[i]`` (default ``"i"``); one that already has sources keeps them as
+        ``"names[i]/old"`` (or ``"old"`` when ``names`` is None). Equal names share a label. All datasets
+        must share ``observation_space``; stored image layouts may differ (the first one's is used).
+        """
+        datasets = list(datasets)
+        if not datasets:
+            raise ValueError("concatenate needs at least one dataset")
+        if names is not None and len(names) != len(datasets):
+            raise ValueError(f"got {len(names)} names for {len(datasets)} datasets")
+        labels = [str(i) for i in range(len(datasets))] if names is None else [str(n) for n in names]
+        first = datasets[0]
+        for label, ds in zip(labels[1:], datasets[1:], strict=True):
+            if ds.observation_space != first.observation_space:
+                raise ValueError(
+                    f"dataset {label!r} has observation_space {ds.observation_space}, but dataset "
+                    f"{labels[0]!r} has {first.observation_space}"
+                )
+
+        total = sum(len(ds) for ds in datasets)
+        dtype = np.result_type(*(ds.observations.dtype for ds in datasets))
+        obs = np.empty((total, *first.observations.shape[1:]), dtype=dtype)
+        ends = np.empty(total, dtype=bool)
+        sources = np.empty(total, dtype=np.int16)
+        all_names: list[str] = []
+        row = 0
+        for label, ds in zip(labels, datasets, strict=True):
+            part = ds.observations
+            if ds.image_layout != first.image_layout:
+                part = np.moveaxis(part, 1, -1) if first.image_layout == "hwc" else np.moveaxis(part, -1, 1)
+            rows = slice(row, row + len(ds))
+            obs[rows] = part
+            ends[rows] = ds.episode_ends
+            if ds.sources is None:
+                own = [label]
+                local = np.zeros(len(ds), dtype=np.int16)
+            else:
+                own = [f"{label}/{s}" if names is not None else s for s in ds.source_names or []]
+                local = ds.sources
+            mapping = []
+            for name in own:
+                if name not in all_names:
+                    all_names.append(name)
+                mapping.append(all_names.index(name))
+            sources[rows] = np.asarray(mapping, dtype=np.int16)[local]
+            row += len(ds)
+        meta = {
+            "concatenated": [
+                {"name": label, "metadata": ds.metadata} for label, ds in zip(labels, datasets, strict=True)
+            ]
+        }
+        return cls(
+            obs,
+            ends,
+            image_layout=first.image_layout,
+            sources=sources,
+            source_names=all_names,
+            metadata=meta,
+            observation_space=first.observation_space if first._space_overridden else None,
+            check_finite=False,
+        )

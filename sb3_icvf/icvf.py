@@ -1,0 +1,461 @@
+"""The ICVF pretrainer: learns ``V(s, s+, z) = phi(s)^T T(z) psi(s+)`` from passive data.
+
+The loss is the expectile-weighted TD loss of the authors' release (weights from the sign of the
+intention's advantage), trained with Adam and a Polyak-averaged target network. Logging goes
+through SB3's logger, callbacks are SB3 callbacks, checkpoints are atomic and resumable.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.logger import HumanOutputFormat, Logger, configure
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.utils import get_device, polyak_update
+
+from sb3_icvf.checkpoint import (
+    FORMAT,
+    VERSION,
+    atomic_save,
+    check_space_compatible,
+    dict_to_space,
+    load_checkpoint,
+    space_to_dict,
+)
+from sb3_icvf.data.goals import GoalSampler
+from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.nets import ENCODERS, VARIANTS, build_encoder, build_value_network
+from sb3_icvf.nets.icvf_heads import MonolithicICVF, MultilinearICVF
+
+METHOD = "icvf"
+
+
+@dataclass
+class ICVFConfig:
+    """Every ICVF setting; defaults are the authors' release (state/maze config)."""
+
+    encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN) or "impala"; shared by all heads
+    encoder_kwargs: dict = field(default_factory=dict)  # passed to the encoder constructor
+    hidden_dims: tuple[int, ...] = (256, 256)  # phi, psi and T MLPs; d = hidden_dims[-1]
+    variant: str = "multilinear"  # "multilinear", "no_intent" (single-intent ablation) or "monolithic"
+    ensemble_size: int = 2  # independent value networks, evaluated as one batched module
+    final_activation: bool = True  # ReLU after the last layer of phi/psi/T (release: on)
+    gamma: float = 0.99  # discount
+    expectile: float = 0.9  # weight of transitions with non-negative intention advantage
+    tau: float = 0.005  # Polyak rate of the target network, every step
+    learning_rate: float = 3e-4  # Adam
+    adam_eps: float = 1e-8  # Adam epsilon
+    batch_size: int = 256
+    min_q: bool = True  # advantage uses the min over members of V_target(s', s_z, z) (else the mean)
+    p_curr: float = 0.2  # goal = the state itself
+    p_traj: float = 0.5  # goal = a later state of the same trajectory
+    p_random: float = 0.3  # goal = a uniform state of the dataset
+    p_samegoal: float = 0.5  # outcome s+ = intention s_z
+    intent_sametraj: bool = False  # intentions only from the same trajectory (p_random 0)
+    goal_mode: str = "default"  # "default" or "atari" (the release's near-future video goals)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.hidden_dims = tuple(int(h) for h in self.hidden_dims)
+        self.encoder_kwargs = dict(self.encoder_kwargs)
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"unknown encoder {self.encoder!r}; valid encoders: {ENCODERS}")
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; valid variants: {VARIANTS}")
+        if not self.hidden_dims or min(self.hidden_dims) <= 0:
+            raise ValueError(f"hidden_dims must be positive layer sizes, got {self.hidden_dims}")
+        if self.ensemble_size < 1:
+            raise ValueError(f"ensemble_size must be >= 1, got {self.ensemble_size}")
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must lie in (0, 1), got {self.gamma}")
+        if not 0.0 < self.expectile < 1.0:
+            raise ValueError(f"expectile must lie in (0, 1), got {self.expectile}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"tau must lie in (0, 1], got {self.tau}")
+        if self.learning_rate <= 0 or self.adam_eps <= 0:
+            raise ValueError("learning_rate and adam_eps must be positive")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ICVFConfig:
+        """Build a config, naming any unknown key (a typo must not be silently ignored)."""
+        unknown = sorted(set(values) - set(cls.keys()))
+        if unknown:
+            raise ValueError(f"unknown ICVF config keys {unknown}; valid keys: {cls.keys()}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["hidden_dims"] = list(self.hidden_dims)
+        return d
+
+
+# The release's two configurations: maze states and x-magical images.
+PRESETS: dict[str, dict[str, Any]] = {
+    "state": {},
+    "image": {"encoder": "impala", "learning_rate": 5e-5, "adam_eps": 3.125e-4, "batch_size": 64},
+}
+
+
+def build_network(config: ICVFConfig, observation_space: gym.spaces.Box) -> MultilinearICVF | MonolithicICVF:
+    """The value network a config describes, for observations of ``observation_space``."""
+    encoder, enc_dim = build_encoder(config.encoder, observation_space, **config.encoder_kwargs)
+    return build_value_network(
+        config.variant, encoder, enc_dim, config.hidden_dims, config.ensemble_size, config.final_activation
+    )
+
+
+def icvf_loss(
+    network: MultilinearICVF | MonolithicICVF,
+    target_network: MultilinearICVF | MonolithicICVF,
+    sgzn: th.Tensor,
+    rewards: th.Tensor,
+    config: ICVFConfig,
+) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+    """The ICVF loss on one batch.
+
+    ``sgzn``: preprocessed observations packed as ``[s; s+; s_z; s']`` (4B rows); ``rewards``:
+    ``(4, B)`` holding ``r_g, m_g, r_z, m_z``. Returns ``sum_i mean(w(adv) (q_i - v_i)^2)`` and
+    detached diagnostics. Also used by the finetuning regulariser.
+    """
+    b = sgzn.shape[0] // 4
+    r_g, m_g, r_z, m_z = rewards
+    intent = config.variant != "no_intent"
+    with th.no_grad():
+        v_next_g, v_next_z, v_z = target_network.target_values(sgzn, need_intent=intent)
+        q = r_g + config.gamma * m_g * v_next_g
+        if intent:
+            next_v_zz = v_next_z.min(0).values if config.min_q else v_next_z.mean(0)
+            adv = r_z + config.gamma * m_z * next_v_zz - v_z.mean(0)
+            weight = th.where(adv >= 0, config.expectile, 1.0 - config.expectile)
+        else:  # single intent: advantage fixed to 0
+            adv = th.zeros_like(r_g)
+            weight = th.full_like(r_g, config.expectile)
+    v = network.values(sgzn[: 3 * b])
+    loss = (weight * (q - v).square()).mean(1).sum()
+    info = {"v": v.detach().mean(), "q": q.mean(), "adv": adv.mean(), "adv_positive": (adv >= 0).float().mean()}
+    return loss, info
+
+
+class _StepProgressBar(ProgressBarCallback):
+    """SB3's progress bar, advanced by one per gradient step (there is no vectorised env)."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(1)
+        return True
+
+
+class ICVF:
+    """Intention-conditioned value function pretrainer on a :class:`PassiveDataset`.
+
+    :param dataset: passive data (observations and episode ends); may be None when only loading
+        a checkpoint for inference.
+    :param config: an :class:`ICVFConfig` or dict; keyword arguments override its entries.
+    :param preset: "state" or "image" (the release's two settings) applied before overrides.
+    :param observation_space: needed only without a dataset.
+    :param device: torch device ("auto" picks CUDA when present).
+    :param verbose: 1 prints the logger's table to stdout.
+    :param log_dir: folder for SB3's csv and tensorboard outputs (None: stdout only).
+    """
+
+    def __init__(
+        self,
+        dataset: PassiveDataset | None,
+        config: ICVFConfig | dict[str, Any] | None = None,
+        *,
+        preset: str | None = None,
+        observation_space: gym.spaces.Box | None = None,
+        device: th.device | str = "auto",
+        verbose: int = 0,
+        log_dir: str | os.PathLike | None = None,
+        **kwargs: Any,
+    ) -> None:
+        values: dict[str, Any] = {}
+        if preset is not None:
+            if preset not in PRESETS:
+                raise ValueError(f"unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
+            values.update(PRESETS[preset])
+        if isinstance(config, ICVFConfig):
+            values.update(config.to_dict())
+        elif config is not None:
+            values.update(config)
+        values.update(kwargs)
+        self.config = ICVFConfig.from_dict(values)
+        if dataset is not None:
+            if not isinstance(dataset, PassiveDataset):
+                raise TypeError(f"dataset must be a PassiveDataset, got {type(dataset).__name__}")
+            if observation_space is not None:
+                check_space_compatible(observation_space, dataset.observation_space, "given observation space")
+            observation_space = dataset.observation_space
+        if observation_space is None:
+            raise ValueError("ICVF needs a dataset or an observation_space")
+        self.dataset = dataset
+        self.observation_space = observation_space
+        self.device = get_device(device)
+        self.verbose = verbose
+        self.num_timesteps = 0
+        self.loss_history: list[float] = []
+        self._pending: list[th.Tensor] = []
+        th.manual_seed(self.config.seed)
+        self.rng = np.random.default_rng(self.config.seed)
+        self.network = build_network(self.config, observation_space).to(self.device)
+        self.target_network = copy.deepcopy(self.network).requires_grad_(False)
+        self.optimizer = th.optim.Adam(
+            self.network.parameters(), lr=self.config.learning_rate, eps=self.config.adam_eps, foreach=True
+        )
+        self._sampler: GoalSampler | None = None
+        self.set_logger(self._make_logger(log_dir))
+
+    # ----------------------------------------------------------------- SB3-style plumbing
+    def _make_logger(self, log_dir: str | os.PathLike | None) -> Logger:
+        formats = ["stdout"] if self.verbose else []
+        if log_dir is None:
+            return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if self.verbose else [])
+        return configure(str(log_dir), [*formats, "csv", "tensorboard"])
+
+    def set_logger(self, logger: Logger) -> None:
+        """Use an SB3 logger (as ``BaseAlgorithm.set_logger``)."""
+        self._logger = logger
+
+    @property
+    def logger(self) -> Logger:
+        return self._logger
+
+    def get_env(self) -> None:
+        """Pretraining has no environment; present so SB3 callbacks can attach to this object."""
+        return None
+
+    @property
+    def features_dim(self) -> int:
+        return int(self.network.features_dim)
+
+    def set_dataset(self, dataset: PassiveDataset) -> None:
+        """Attach (or replace) the passive dataset, checking it matches the observation space."""
+        check_space_compatible(self.observation_space, dataset.observation_space, "ICVF model")
+        self.dataset = dataset
+        self._sampler = None
+
+    @property
+    def sampler(self) -> GoalSampler:
+        if self.dataset is None:
+            raise ValueError("no dataset attached: pass one to ICVF(...) or use set_dataset()")
+        if self._sampler is None:
+            c = self.config
+            self._sampler = GoalSampler(
+                self.dataset, c.p_curr, c.p_traj, c.p_random, c.p_samegoal, c.intent_sametraj, c.goal_mode
+            )
+        return self._sampler
+
+    # ----------------------------------------------------------------- training
+    def sample_batch(self) -> tuple[th.Tensor, th.Tensor]:
+        """One training batch: packed observations ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks."""
+        gb = self.sampler.sample(self.config.batch_size, self.rng)
+        idx = np.concatenate([gb.obs_idx, gb.goal_idx, gb.intent_idx, gb.next_idx])
+        obs = th.as_tensor(self.dataset.get(idx), device=self.device)
+        obs = preprocess_obs(obs, self.observation_space)
+        rewards = np.stack([gb.rewards, gb.masks, gb.intent_rewards, gb.intent_masks])
+        return obs, th.as_tensor(rewards, device=self.device)
+
+    def train_step(self) -> dict[str, th.Tensor]:
+        """One gradient step on a fresh batch, then the Polyak update of the target."""
+        obs, rewards = self.sample_batch()
+        loss, info = icvf_loss(self.network, self.target_network, obs, rewards, self.config)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        polyak_update(self.network.parameters(), self.target_network.parameters(), self.config.tau)
+        info["loss"] = loss.detach()
+        return info
+
+    def _flush_losses(self) -> None:
+        if self._pending:
+            self.loss_history.extend(th.stack(self._pending).cpu().tolist())
+            self._pending.clear()
+
+    def _init_callback(self, callback: Any, progress_bar: bool) -> BaseCallback:
+        """As ``BaseAlgorithm._init_callback``: lists, callables and a progress bar."""
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, _StepProgressBar()])
+        callback.init_callback(self)
+        return callback
+
+    def fit(
+        self,
+        total_steps: int,
+        callback: Any = None,
+        progress_bar: bool = False,
+        log_interval: int = 1000,
+        checkpoint_path: str | os.PathLike | None = None,
+        checkpoint_interval: int | None = None,
+    ) -> ICVF:
+        """Train until ``total_steps`` gradient steps have been taken in all (counting resumed ones).
+
+        With ``checkpoint_path``, an existing checkpoint there is resumed from, and the state is
+        saved to it (atomically) every ``checkpoint_interval`` steps and at the end, so an
+        interrupted run continues where it stopped and gives the same losses as an unbroken one.
+        """
+        if isinstance(total_steps, bool) or not isinstance(total_steps, (int, np.integer)) or total_steps <= 0:
+            raise ValueError(f"total_steps must be a positive integer, got {total_steps!r}")
+        if checkpoint_interval is not None and checkpoint_interval <= 0:
+            raise ValueError(f"checkpoint_interval must be positive, got {checkpoint_interval}")
+        if self.dataset is None:
+            raise ValueError("no dataset attached: pass one to ICVF(...) or use set_dataset()")
+        n_trans = len(self.dataset.transition_indices)
+        if n_trans < self.config.batch_size:
+            raise ValueError(
+                f"the dataset has {n_trans} transitions, fewer than one batch of {self.config.batch_size}"
+            )
+        if checkpoint_path is not None and Path(checkpoint_path).exists():
+            self._restore(load_checkpoint(checkpoint_path, METHOD), resume=True)
+        callback = self._init_callback(callback, progress_bar)
+        callback.on_training_start(locals(), globals())
+        self.network.train()
+        t0, n0 = time.perf_counter(), self.num_timesteps
+        while self.num_timesteps < total_steps:
+            info = self.train_step()
+            self.num_timesteps += 1
+            self._pending.append(info["loss"])
+            if log_interval and self.num_timesteps % log_interval == 0:
+                self._log(info, t0, n0)
+                self._flush_losses()
+            callback.update_locals(locals())
+            if not callback.on_step():
+                break
+            if checkpoint_path is not None and checkpoint_interval and self.num_timesteps % checkpoint_interval == 0:
+                self.save(checkpoint_path)
+        self._flush_losses()
+        if checkpoint_path is not None:
+            self.save(checkpoint_path)
+        callback.on_training_end()
+        return self
+
+    def _log(self, info: dict[str, th.Tensor], t0: float, n0: int) -> None:
+        recent = th.stack(self._pending).mean().item() if self._pending else float("nan")
+        self.logger.record("train/loss", recent)
+        for key in ("v", "q", "adv", "adv_positive"):
+            self.logger.record(f"train/{key}", float(info[key]))
+        elapsed = max(time.perf_counter() - t0, 1e-9)
+        self.logger.record("time/steps_per_s", (self.num_timesteps - n0) / elapsed)
+        self.logger.record("time/total_steps", self.num_timesteps)
+        self.logger.dump(step=self.num_timesteps)
+
+    # ----------------------------------------------------------------- inference
+    @th.no_grad()
+    def representation(self, obs: np.ndarray | th.Tensor, batch_size: int = 4096, member: int = 0) -> np.ndarray:
+        """phi(s) for observations in the observation space's layout, ``(N, d)`` float32."""
+        obs_t = th.as_tensor(obs)
+        shape = tuple(self.observation_space.shape)
+        if tuple(obs_t.shape) == shape:
+            obs_t = obs_t.unsqueeze(0)
+        if tuple(obs_t.shape[1:]) != shape:
+            raise ValueError(f"observations of shape {tuple(obs_t.shape)} do not match the space's {shape}")
+        if not obs_t.is_floating_point() and obs_t.dtype != th.uint8:
+            raise ValueError(f"observations must be float or uint8, got {obs_t.dtype}")
+        self.network.eval()
+        out = []
+        for chunk in obs_t.split(batch_size):
+            x = preprocess_obs(chunk.to(self.device), self.observation_space)
+            out.append(self.network.representation(x, member).cpu())
+        self.network.train()
+        return th.cat(out).numpy()
+
+    @th.no_grad()
+    def value(self, s: np.ndarray, g: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """``V(s, s+, z)`` averaged over the ensemble, for equal-length batches, ``(N,)``."""
+        tensors = [preprocess_obs(th.as_tensor(x, device=self.device), self.observation_space) for x in (s, g, z)]
+        return self.network(*tensors).mean(0).cpu().numpy()
+
+    # ----------------------------------------------------------------- persistence
+    def _state(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "method": METHOD,
+            "config": self.config.to_dict(),
+            "observation_space": space_to_dict(self.observation_space),
+            "features_dim": self.features_dim,
+            "network": self.network.state_dict(),
+            "target_network": self.target_network.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "num_timesteps": self.num_timesteps,
+            "loss_history": th.tensor(self.loss_history, dtype=th.float64),
+            "rng": {"numpy": self.rng.bit_generator.state, "torch": th.get_rng_state()},
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write a checkpoint atomically (temp file + rename); it records config and space."""
+        self._flush_losses()
+        return atomic_save(self._state(), path)
+
+    def _restore(self, ckpt: dict[str, Any], resume: bool) -> None:
+        check_space_compatible(dict_to_space(ckpt["observation_space"]), self.observation_space)
+        saved = ICVFConfig.from_dict(ckpt["config"])
+        if resume and saved != self.config:
+            diff = {k for k in ICVFConfig.keys() if getattr(saved, k) != getattr(self.config, k)}
+            raise ValueError(f"cannot resume: the checkpoint's config differs in {sorted(diff)}")
+        try:
+            self.network.load_state_dict(ckpt["network"])
+            self.target_network.load_state_dict(ckpt.get("target_network", ckpt["network"]))
+            if "optimizer" in ckpt:
+                self.optimizer.load_state_dict(ckpt["optimizer"])
+        except (RuntimeError, KeyError, ValueError) as exc:
+            raise ValueError(f"checkpoint weights do not fit the network its config describes: {exc}") from exc
+        self.num_timesteps = int(ckpt.get("num_timesteps", 0))
+        self.loss_history = ckpt["loss_history"].tolist() if "loss_history" in ckpt else []
+        self._pending.clear()
+        rng = ckpt.get("rng")
+        if rng is not None:
+            self.rng.bit_generator.state = rng["numpy"]
+            th.set_rng_state(rng["torch"])
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike,
+        dataset: PassiveDataset | None = None,
+        device: th.device | str = "auto",
+        **kwargs: Any,
+    ) -> ICVF:
+        """Rebuild an ICVF from a checkpoint (weights, target, optimizer, step count and RNGs)."""
+        ckpt = load_checkpoint(path, METHOD)
+        space = dict_to_space(ckpt["observation_space"])
+        if dataset is not None:
+            check_space_compatible(space, dataset.observation_space, f"checkpoint {path}")
+        model = cls(dataset, ckpt["config"], observation_space=space, device=device, **kwargs)
+        model._restore(ckpt, resume=False)
+        return model
+
+
+def load_representation_spec(path: str | os.PathLike) -> dict[str, Any]:
+    """What a features extractor needs to rebuild phi without the weights file."""
+    ckpt = load_checkpoint(path)
+    return {
+        "method": ckpt["method"],
+        "config": ckpt["config"],
+        "observation_space": ckpt["observation_space"],
+        "features_dim": ckpt["features_dim"],
+    }
+
+
+__all__: Sequence[str] = ["ICVF", "ICVFConfig", "PRESETS", "build_network", "icvf_loss"]

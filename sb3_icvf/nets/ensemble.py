@@ -1,0 +1,93 @@
+"""Ensembles of MLPs evaluated as one batched module (stacked weights, one GEMM per layer).
+
+An ensemble of ``E`` MLPs keeps its layer weights as stacked tensors: the first layer as one wide
+``(in, E * out)`` matrix so that a shared input needs a single matmul for every member, the later
+layers as ``(E, in, out)`` for ``baddbmm``. No Python loop over members.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch as th
+from torch import nn
+
+
+class EnsembleMLP(nn.Module):
+    """``E`` independent MLPs with ReLU, Xavier-uniform weights and zero biases (as the release).
+
+    ``forward(x)`` takes a shared input ``(B, in)`` or per-member inputs ``(E, B, in)`` and returns
+    ``(E, B, out)``; ``forward_member(x, k)`` runs member ``k`` alone on views of the same weights.
+    """
+
+    def __init__(
+        self, in_dim: int, dims: Sequence[int], ensemble_size: int, final_activation: bool = True
+    ) -> None:
+        super().__init__()
+        if len(dims) == 0:
+            raise ValueError("an MLP needs at least one layer")
+        self.in_dim, self.dims, self.ensemble_size = in_dim, tuple(int(d) for d in dims), ensemble_size
+        self.final_activation = final_activation
+        e = ensemble_size
+        self.weight0 = nn.Parameter(th.empty(in_dim, e * self.dims[0]))
+        self.bias0 = nn.Parameter(th.zeros(e * self.dims[0]))
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for d_in, d_out in zip(self.dims[:-1], self.dims[1:], strict=True):
+            self.weights.append(nn.Parameter(th.empty(e, d_in, d_out)))
+            self.biases.append(nn.Parameter(th.zeros(e, 1, d_out)))
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Xavier-uniform per member (every member shares the bound, so one draw per tensor)."""
+        bound = math.sqrt(6.0 / (self.in_dim + self.dims[0]))
+        nn.init.uniform_(self.weight0, -bound, bound)
+        nn.init.zeros_(self.bias0)
+        for w, b in zip(self.weights, self.biases, strict=True):
+            bound = math.sqrt(6.0 / (w.shape[1] + w.shape[2]))
+            nn.init.uniform_(w, -bound, bound)
+            nn.init.zeros_(b)
+
+    @property
+    def out_dim(self) -> int:
+        return self.dims[-1]
+
+    def _act(self, h: th.Tensor, last: bool) -> th.Tensor:
+        return th.relu(h) if (not last or self.final_activation) else h
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        e, d0 = self.ensemble_size, self.dims[0]
+        n_layers = len(self.dims)
+        if x.dim() == 2:
+            h = th.addmm(self.bias0, x, self.weight0).view(x.shape[0], e, d0).transpose(0, 1)
+        else:
+            w0 = self.weight0.view(self.in_dim, e, d0).transpose(0, 1)
+            h = th.baddbmm(self.bias0.view(e, 1, d0), x, w0)
+        h = self._act(h, n_layers == 1)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = self._act(th.baddbmm(b, h, w), i == n_layers - 2)
+        return h
+
+    def forward_member(self, x: th.Tensor, k: int) -> th.Tensor:
+        """Member ``k`` alone on a ``(B, in)`` input: the representation path used downstream."""
+        d0 = self.dims[0]
+        n_layers = len(self.dims)
+        h = th.addmm(self.bias0[k * d0 : (k + 1) * d0], x, self.weight0[:, k * d0 : (k + 1) * d0])
+        h = self._act(h, n_layers == 1)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = self._act(th.addmm(b[k, 0], h, w[k]), i == n_layers - 2)
+        return h
+
+
+class EnsembleLinear(nn.Module):
+    """``E`` dense ``d -> d`` layers with bias on per-member inputs ``(E, B, d)`` (one ``baddbmm``)."""
+
+    def __init__(self, in_dim: int, out_dim: int, ensemble_size: int) -> None:
+        super().__init__()
+        bound = math.sqrt(6.0 / (in_dim + out_dim))
+        self.weight = nn.Parameter(th.empty(ensemble_size, in_dim, out_dim).uniform_(-bound, bound))
+        self.bias = nn.Parameter(th.zeros(ensemble_size, 1, out_dim))
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return th.baddbmm(self.bias, x, self.weight)
