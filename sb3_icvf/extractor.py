@@ -97,6 +97,17 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
             self.requires_grad_(False)
         _publish_spec(str(checkpoint), spec)
 
+    def apply(self, fn: Any) -> ICVFFeaturesExtractor:
+        """``nn.Module.apply``, except SB3's orthogonal re-initialisation (``init_weights``).
+
+        PPO/A2C policies (``ortho_init=True``, the default) call
+        ``features_extractor.apply(partial(init_weights, gain))``, which re-initialises every
+        ``nn.Linear``/``nn.Conv2d`` and would silently erase a pretrained CNN encoder.
+        """
+        if getattr(getattr(fn, "func", fn), "__name__", None) == "init_weights":
+            return self
+        return super().apply(fn)
+
     def forward(self, observations: th.Tensor) -> th.Tensor:
         x = self.encoder(observations)
         return x if self.phi is None else self.phi.forward_member(x, self.member)

@@ -20,10 +20,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CallbackList,
+    ConvertCallback,
+    ProgressBarCallback,
+)
 from stable_baselines3.common.logger import HumanOutputFormat, Logger, configure
 from stable_baselines3.common.preprocessing import preprocess_obs
-from stable_baselines3.common.utils import get_device, polyak_update
+from stable_baselines3.common.utils import get_device
 
 from sb3_icvf.checkpoint import (
     FORMAT,
@@ -68,6 +73,13 @@ class ICVFConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # YAML reads 1e-3 as a string: coerce numbers, name bad ones
+            value = getattr(self, f.name)
+            if f.type in ("float", "int") and not isinstance(value, bool):
+                try:
+                    setattr(self, f.name, float(value) if f.type == "float" else int(value))
+                except (TypeError, ValueError):
+                    raise ValueError(f"config key {f.name!r} must be a {f.type}, got {value!r}") from None
         self.hidden_dims = tuple(int(h) for h in self.hidden_dims)
         self.encoder_kwargs = dict(self.encoder_kwargs)
         if self.encoder not in ENCODERS:
@@ -90,15 +102,15 @@ class ICVFConfig:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
     @classmethod
-    def keys(cls) -> list[str]:
+    def field_names(cls) -> list[str]:
         return [f.name for f in dataclasses.fields(cls)]
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ICVFConfig:
         """Build a config, naming any unknown key (a typo must not be silently ignored)."""
-        unknown = sorted(set(values) - set(cls.keys()))
+        unknown = sorted(set(values) - set(cls.field_names()))
         if unknown:
-            raise ValueError(f"unknown ICVF config keys {unknown}; valid keys: {cls.keys()}")
+            raise ValueError(f"unknown ICVF config keys {unknown}; valid keys: {cls.field_names()}")
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
@@ -175,6 +187,8 @@ class ICVF:
     :param log_dir: folder for SB3's csv and tensorboard outputs (None: stdout only).
     """
 
+    CHUNK = 64  # batches of indices drawn per sampler call
+
     def __init__(
         self,
         dataset: PassiveDataset | None,
@@ -214,12 +228,15 @@ class ICVF:
         self.loss_history: list[float] = []
         self._pending: list[th.Tensor] = []
         th.manual_seed(self.config.seed)
-        self.rng = np.random.default_rng(self.config.seed)
+        self._chunk: tuple[int, np.ndarray, np.ndarray] | None = None  # (index, obs indices, rewards)
         self.network = build_network(self.config, observation_space).to(self.device)
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
+        # fused Adam: one kernel for all parameters (CPU and CUDA), several-fold cheaper on small nets
         self.optimizer = th.optim.Adam(
-            self.network.parameters(), lr=self.config.learning_rate, eps=self.config.adam_eps, foreach=True
+            self.network.parameters(), lr=self.config.learning_rate, eps=self.config.adam_eps, fused=True
         )
+        self._online_params = list(self.network.parameters())
+        self._target_params = list(self.target_network.parameters())
         self._sampler: GoalSampler | None = None
         self.set_logger(self._make_logger(log_dir))
 
@@ -251,6 +268,7 @@ class ICVF:
         check_space_compatible(self.observation_space, dataset.observation_space, "ICVF model")
         self.dataset = dataset
         self._sampler = None
+        self._chunk = None
 
     @property
     def sampler(self) -> GoalSampler:
@@ -264,23 +282,43 @@ class ICVF:
         return self._sampler
 
     # ----------------------------------------------------------------- training
-    def sample_batch(self) -> tuple[th.Tensor, th.Tensor]:
+    def _indices(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """Indices and rewards of the batch of gradient step ``step``.
+
+        Indices are drawn ``CHUNK`` batches at a time from an RNG seeded by ``(seed, chunk)``, which
+        amortises numpy's per-call cost and makes the batch a pure function of the step: a
+        resumed run sees exactly the batches an uninterrupted one would.
+        """
+        chunk, offset = divmod(step, self.CHUNK)
+        if self._chunk is None or self._chunk[0] != chunk:
+            b, k = self.config.batch_size, self.CHUNK
+            gb = self.sampler.sample(k * b, np.random.default_rng([self.config.seed, chunk]))
+            idx = np.stack([gb.obs_idx, gb.goal_idx, gb.intent_idx, gb.next_idx]).reshape(4, k, b)
+            rew = np.stack([gb.rewards, gb.masks, gb.intent_rewards, gb.intent_masks]).reshape(4, k, b)
+            self._chunk = (chunk, np.ascontiguousarray(idx.transpose(1, 0, 2)), np.ascontiguousarray(rew.transpose(1, 0, 2)))
+        _, idx, rew = self._chunk
+        return idx[offset].reshape(-1), rew[offset]
+
+    def sample_batch(self, step: int | None = None) -> tuple[th.Tensor, th.Tensor]:
         """One training batch: packed observations ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks."""
-        gb = self.sampler.sample(self.config.batch_size, self.rng)
-        idx = np.concatenate([gb.obs_idx, gb.goal_idx, gb.intent_idx, gb.next_idx])
+        idx, rewards = self._indices(self.num_timesteps if step is None else step)
         obs = th.as_tensor(self.dataset.get(idx), device=self.device)
         obs = preprocess_obs(obs, self.observation_space)
-        rewards = np.stack([gb.rewards, gb.masks, gb.intent_rewards, gb.intent_masks])
         return obs, th.as_tensor(rewards, device=self.device)
 
     def train_step(self) -> dict[str, th.Tensor]:
-        """One gradient step on a fresh batch, then the Polyak update of the target."""
+        """One gradient step on a fresh batch and the Polyak update of the target.
+
+        As the release, the target moves towards the parameters *before* this step's update
+        (the ones the loss was computed with), so the update happens before ``optimizer.step``.
+        """
         obs, rewards = self.sample_batch()
         loss, info = icvf_loss(self.network, self.target_network, obs, rewards, self.config)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        # Polyak averaging as SB3's polyak_update, in one fused foreach call
+        th._foreach_lerp_(self._target_params, self._online_params, self.config.tau)
         self.optimizer.step()
-        polyak_update(self.network.parameters(), self.target_network.parameters(), self.config.tau)
         info["loss"] = loss.detach()
         return info
 
@@ -328,6 +366,7 @@ class ICVF:
             )
         if checkpoint_path is not None and Path(checkpoint_path).exists():
             self._restore(load_checkpoint(checkpoint_path, METHOD), resume=True)
+        total_timesteps = total_steps  # noqa: F841  (read from locals() by SB3 callbacks, e.g. the progress bar)
         callback = self._init_callback(callback, progress_bar)
         callback.on_training_start(locals(), globals())
         self.network.train()
@@ -400,7 +439,7 @@ class ICVF:
             "optimizer": self.optimizer.state_dict(),
             "num_timesteps": self.num_timesteps,
             "loss_history": th.tensor(self.loss_history, dtype=th.float64),
-            "rng": {"numpy": self.rng.bit_generator.state, "torch": th.get_rng_state()},
+            "rng": {"torch": th.get_rng_state()},
         }
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -412,7 +451,7 @@ class ICVF:
         check_space_compatible(dict_to_space(ckpt["observation_space"]), self.observation_space)
         saved = ICVFConfig.from_dict(ckpt["config"])
         if resume and saved != self.config:
-            diff = {k for k in ICVFConfig.keys() if getattr(saved, k) != getattr(self.config, k)}
+            diff = {k for k in ICVFConfig.field_names() if getattr(saved, k) != getattr(self.config, k)}
             raise ValueError(f"cannot resume: the checkpoint's config differs in {sorted(diff)}")
         try:
             self.network.load_state_dict(ckpt["network"])
@@ -426,7 +465,6 @@ class ICVF:
         self._pending.clear()
         rng = ckpt.get("rng")
         if rng is not None:
-            self.rng.bit_generator.state = rng["numpy"]
             th.set_rng_state(rng["torch"])
 
     @classmethod

@@ -60,11 +60,12 @@ class EnsembleMLP(nn.Module):
         e, d0 = self.ensemble_size, self.dims[0]
         n_layers = len(self.dims)
         if x.dim() == 2:
-            h = th.addmm(self.bias0, x, self.weight0).view(x.shape[0], e, d0).transpose(0, 1)
+            # activation on the contiguous (B, E * d0) product, then a free transposed view
+            h = self._act(th.addmm(self.bias0, x, self.weight0), n_layers == 1)
+            h = h.view(x.shape[0], e, d0).transpose(0, 1)
         else:
             w0 = self.weight0.view(self.in_dim, e, d0).transpose(0, 1)
-            h = th.baddbmm(self.bias0.view(e, 1, d0), x, w0)
-        h = self._act(h, n_layers == 1)
+            h = self._act(th.baddbmm(self.bias0.view(e, 1, d0), x, w0), n_layers == 1)
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = self._act(th.baddbmm(b, h, w), i == n_layers - 2)
         return h

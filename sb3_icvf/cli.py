@@ -1,0 +1,106 @@
+"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset, run the ``gridworld`` check."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+def _parse_value(text: str) -> Any:
+    """``key=value`` overrides are YAML scalars/lists (``hidden_dims=[64,16]``, ``lr=1e-3``)."""
+    return yaml.safe_load(text)
+
+
+def _load_dataset(path: str, obs_key: str | None):
+    from sb3_icvf.data import PassiveDataset
+
+    p = Path(path)
+    if p.suffix == ".npz":
+        return PassiveDataset.from_npz(p)
+    return PassiveDataset.from_minari(path, obs_key=obs_key)
+
+
+def cmd_pretrain(args: argparse.Namespace) -> int:
+    from sb3_icvf.icvf import ICVF
+
+    config: dict[str, Any] = {}
+    if args.config:
+        cfg_path = Path(args.config)
+        if not cfg_path.is_file():
+            raise FileNotFoundError(f"config file not found: {cfg_path}")
+        loaded = yaml.safe_load(cfg_path.read_text()) or {}
+        if not isinstance(loaded, dict):
+            raise ValueError(f"{cfg_path} must hold a mapping of ICVF config keys, got {type(loaded).__name__}")
+        config.update(loaded)
+    for item in args.set or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        config[key.strip()] = _parse_value(value)
+    dataset = _load_dataset(args.data, args.obs_key)
+    model = ICVF(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir)
+    model.fit(
+        args.steps,
+        progress_bar=args.progress,
+        log_interval=args.log_interval,
+        checkpoint_path=args.out,
+        checkpoint_interval=args.checkpoint_interval,
+    )
+    print(json.dumps({"checkpoint": str(args.out), "steps": model.num_timesteps, "features_dim": model.features_dim}))
+    return 0
+
+
+def cmd_gridworld(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from sb3_icvf.experiments.gridworld import GridworldConfig, run_gridworld
+
+    cfg = GridworldConfig.smoke() if args.smoke else GridworldConfig()
+    if args.steps:
+        cfg = dataclasses.replace(cfg, steps=args.steps)
+    print(json.dumps(run_gridworld(cfg, args.out)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("pretrain", help="pre-train an ICVF on a local .npz or Minari dataset (resumes --out)")
+    p.add_argument("--data", required=True, help=".npz file, Minari dataset id or Minari dataset folder")
+    p.add_argument("--obs-key", default=None, help="key of dict observations in a Minari dataset")
+    p.add_argument("--out", required=True, help="checkpoint path (resumed from when it exists)")
+    p.add_argument("--steps", type=int, required=True, help="total gradient steps")
+    p.add_argument("--config", default=None, help="YAML mapping of ICVF config keys")
+    p.add_argument("--preset", default=None, choices=["state", "image"])
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one config key")
+    p.add_argument("--log-dir", default=None, help="folder for csv and tensorboard logs")
+    p.add_argument("--log-interval", type=int, default=1000)
+    p.add_argument("--checkpoint-interval", type=int, default=10_000)
+    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.set_defaults(func=cmd_pretrain)
+
+    g = sub.add_parser("gridworld", help="the exact-ICVF gridworld check (prints a JSON line)")
+    g.add_argument("--smoke", action="store_true")
+    g.add_argument("--steps", type=int, default=None)
+    g.add_argument("--out", default="results/gridworld")
+    g.set_defaults(func=cmd_gridworld)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, KeyError, TypeError) as exc:
+        print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

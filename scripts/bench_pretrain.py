@@ -1,0 +1,109 @@
+"""Benchmark ICVF update steps/s and their utilisation of this machine's float32 GEMM rate.
+
+    python scripts/bench_pretrain.py --json results/bench_pretrain.json
+    python scripts/bench_pretrain.py --smoke            # a few steps, for tests
+
+utilisation = steps/s x W / GEMM rate, W the useful FLOPs of one update as the reference facts
+count them (state config 2.16 GFLOP, image config 54.6 GFLOP).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import torch as th
+
+from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.icvf import ICVF
+
+STATE_GFLOP = 2.16
+IMAGE_GFLOP = 54.6
+
+
+def gemm_gflops(n: int = 2048, repeats: int = 10) -> float:
+    """Best-of-``repeats`` float32 ``n x n`` matmul rate at the current thread count."""
+    a, b = th.randn(n, n), th.randn(n, n)
+    out = th.empty(n, n)
+    th.matmul(a, b, out=out)
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        th.matmul(a, b, out=out)
+        best = min(best, time.perf_counter() - t)
+    return 2 * n**3 / best / 1e9
+
+
+def _episodes(n: int, length: int) -> np.ndarray:
+    ends = np.zeros(n, dtype=bool)
+    ends[length - 1 :: length] = True
+    return ends
+
+
+def time_steps(model: ICVF, steps: int, warmup: int) -> float:
+    """Steps/s of ``model.train_step`` after ``warmup`` untimed steps (best of 3 blocks)."""
+    for _ in range(warmup):
+        model.train_step()
+    best = 0.0
+    for _ in range(3):
+        t = time.perf_counter()
+        for _ in range(steps):
+            model.train_step()
+        best = max(best, steps / (time.perf_counter() - t))
+    return best
+
+
+def bench_state(steps: int, warmup: int, seed: int = 0) -> float:
+    """(a) 29-d observations, [256, 256], d 256, ensemble 2, batch 256."""
+    rng = np.random.default_rng(seed)
+    obs = rng.standard_normal((100_000, 29)).astype(np.float32)
+    ds = PassiveDataset.from_arrays(obs, _episodes(len(obs), 1000))
+    model = ICVF(ds, preset="state", hidden_dims=(256, 256), ensemble_size=2, batch_size=256, seed=seed)
+    return time_steps(model, steps, warmup)
+
+
+def bench_image(steps: int, warmup: int, seed: int = 0) -> float:
+    """(b) 64x64x3 uint8 frames, IMPALA encoder, batch 64."""
+    rng = np.random.default_rng(seed)
+    frames = rng.integers(0, 256, size=(5_000, 64, 64, 3), dtype=np.uint8)
+    ds = PassiveDataset.from_arrays(frames, _episodes(len(frames), 100))
+    model = ICVF(ds, preset="image", hidden_dims=(256, 256), ensemble_size=2, seed=seed)
+    return time_steps(model, steps, warmup)
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", default=None, help="write the flat results object here")
+    parser.add_argument("--smoke", action="store_true", help="two timed steps per config (for tests)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--state-steps", type=int, default=30)
+    parser.add_argument("--image-steps", type=int, default=3)
+    args = parser.parse_args(argv)
+    if args.threads:
+        th.set_num_threads(args.threads)
+    s_steps, i_steps, warm = (2, 1, 1) if args.smoke else (args.state_steps, args.image_steps, 3)
+    gemm = gemm_gflops(512 if args.smoke else 2048, 2 if args.smoke else 10)
+    state = bench_state(s_steps, warm)
+    image = bench_image(i_steps, 1)
+    res = {
+        "threads": th.get_num_threads(),
+        "gemm_gflops": gemm,
+        "state_steps_per_s": state,
+        "state_utilisation": state * STATE_GFLOP / gemm,
+        "image_steps_per_s": image,
+        "image_utilisation": image * IMAGE_GFLOP / gemm,
+    }
+    print(f"{'config':<8}{'steps/s':>12}{'GFLOP/step':>12}{'GFLOP/s':>10}{'utilisation':>13}")
+    for name, sps, w in (("state", state, STATE_GFLOP), ("image", image, IMAGE_GFLOP)):
+        print(f"{name:<8}{sps:>12.2f}{w:>12.2f}{sps * w:>10.1f}{sps * w / gemm:>13.3f}")
+    print(f"float32 GEMM rate: {gemm:.1f} GFLOP/s on {res['threads']} threads")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=2)
+    return res
+
+
+if __name__ == "__main__":
+    main()

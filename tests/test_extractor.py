@@ -1,0 +1,317 @@
+"""ICVFFeaturesExtractor inside SB3 / sb3-contrib algorithms: freezing, finetuning, save/load, errors."""
+
+from __future__ import annotations
+
+import shutil
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from sb3_contrib import QRDQN
+from stable_baselines3 import DQN, PPO, SAC
+
+from sb3_icvf.checkpoint import load_checkpoint
+from sb3_icvf.data import PassiveDataset
+from sb3_icvf.extractor import ICVFFeaturesExtractor
+from sb3_icvf.icvf import ICVF
+
+D = 8  # representation size of the test checkpoints
+SMALL = {"hidden_dims": (32, D), "batch_size": 32}
+
+
+def _train_checkpoint(path, obs: np.ndarray, episode: int, **config) -> str:
+    ends = np.zeros(len(obs), dtype=bool)
+    ends[episode - 1 :: episode] = True
+    ICVF(PassiveDataset.from_arrays(obs, ends), {**SMALL, **config}).fit(5).save(path)
+    return str(path)
+
+
+def _vectors(n: int, dim: int, seed: int = 0) -> np.ndarray:
+    return (np.random.default_rng(seed).standard_normal((n, dim)) * 0.2).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def cartpole_ckpt(tmp_path_factory) -> str:
+    return _train_checkpoint(tmp_path_factory.mktemp("cp") / "cartpole.pt", _vectors(160, 4), 40)
+
+
+@pytest.fixture(scope="module")
+def pendulum_ckpt(tmp_path_factory) -> str:
+    return _train_checkpoint(tmp_path_factory.mktemp("pd") / "pendulum.pt", _vectors(160, 3, 1), 40)
+
+
+def _copy(src: str, tmp_path) -> str:
+    """A private copy of a checkpoint, which the test may delete."""
+    dst = tmp_path / "icvf.pt"
+    shutil.copy(src, dst)
+    return str(dst)
+
+
+def _extractors(model, targets: bool = True) -> list[ICVFFeaturesExtractor]:
+    found = [
+        m
+        for name, m in model.policy.named_modules()
+        if isinstance(m, ICVFFeaturesExtractor) and (targets or "target" not in name)
+    ]
+    assert found, "the policy holds no ICVF features extractor"
+    return found
+
+
+def _target_extractors(model) -> list[ICVFFeaturesExtractor]:
+    return [
+        m
+        for name, m in model.policy.named_modules()
+        if isinstance(m, ICVFFeaturesExtractor) and "target" in name
+    ]
+
+
+def _ckpt_phi(path: str) -> dict[str, th.Tensor]:
+    weights = load_checkpoint(path)["network"]
+    return {k.removeprefix("phi."): v for k, v in weights.items() if k.startswith("phi.")}
+
+
+def _same_phi(extractor: ICVFFeaturesExtractor, phi: dict[str, th.Tensor]) -> bool:
+    state = extractor.phi.state_dict()
+    assert state.keys() == phi.keys()
+    return all(th.equal(state[k].cpu(), phi[k]) for k in phi)
+
+
+def _policy_kwargs(ckpt: str, freeze: bool = True) -> dict:
+    return {
+        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_kwargs": {"checkpoint": ckpt, "freeze": freeze},
+        "net_arch": [16],
+    }
+
+
+def _make(algo: type, env_id: str, ckpt: str, freeze: bool = True):
+    common = {"policy_kwargs": _policy_kwargs(ckpt, freeze), "seed": 0, "device": "cpu"}
+    if algo is PPO:
+        return PPO("MlpPolicy", env_id, n_steps=32, batch_size=32, n_epochs=2, **common)
+    if algo is SAC:
+        return SAC("MlpPolicy", env_id, learning_starts=16, batch_size=32, buffer_size=1000, **common)
+    return algo(
+        "MlpPolicy",
+        env_id,
+        learning_starts=16,
+        batch_size=32,
+        buffer_size=1000,
+        train_freq=4,
+        target_update_interval=8,
+        **common,
+    )
+
+
+def _obs_batch(env_id: str, n: int = 16) -> np.ndarray:
+    """Real observations from random play."""
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    out = []
+    for _ in range(n):
+        out.append(obs)
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            obs, _ = env.reset()
+    return np.stack(out).astype(np.float32)
+
+
+CASES = [
+    (PPO, "CartPole-v1", "cartpole_ckpt"),
+    (SAC, "Pendulum-v1", "pendulum_ckpt"),
+    (DQN, "CartPole-v1", "cartpole_ckpt"),
+    (QRDQN, "CartPole-v1", "cartpole_ckpt"),
+]
+
+
+@pytest.mark.parametrize(("algo", "env_id", "ckpt_name"), CASES, ids=[c[0].__name__ for c in CASES])
+def test_frozen_extractor_trains_saves_and_loads_without_the_checkpoint(
+    algo: type, env_id: str, ckpt_name: str, request, tmp_path
+) -> None:
+    ckpt = _copy(request.getfixturevalue(ckpt_name), tmp_path)
+    phi = _ckpt_phi(ckpt)
+    model = _make(algo, env_id, ckpt, freeze=True)
+    extractors = _extractors(model)
+    for ex in extractors:
+        assert ex.features_dim == D
+        assert not any(p.requires_grad for p in ex.parameters())
+        assert _same_phi(ex, phi)
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.learn(total_timesteps=64)
+    after = model.policy.state_dict()
+    # the policy learned, the representation did not move
+    assert any(not th.equal(before[k], after[k]) for k in before if "features_extractor" not in k)
+    for ex in _extractors(model, targets=False):
+        assert _same_phi(ex, phi)
+    # target networks get SB3's Polyak average of two equal tensors, ``(1 - tau) x + tau x``, which is
+    # x up to float rounding (exact for DQN's tau = 1): equal to within a few ulps, never trained
+    for ex in _target_extractors(model):
+        state = ex.phi.state_dict()
+        for k, v in phi.items():
+            th.testing.assert_close(state[k], v, atol=1e-6, rtol=1e-6)
+        if algo in (DQN, QRDQN):
+            assert _same_phi(ex, phi)
+
+    obs = _obs_batch(env_id)
+    actions, _ = model.predict(obs, deterministic=True)
+    # the features are the pretrainer's representation of the same observations
+    icvf = ICVF.load(ckpt)
+    with th.no_grad():
+        feats = model.policy.extract_features(th.as_tensor(obs), extractors[0])
+    np.testing.assert_allclose(feats.numpy(), icvf.representation(obs), atol=1e-6)
+
+    zip_path = tmp_path / "model.zip"
+    model.save(zip_path)
+    (tmp_path / "icvf.pt").unlink()
+    loaded = algo.load(zip_path, device="cpu")
+    loaded_actions, _ = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(loaded_actions, actions)
+    for k, v in model.policy.state_dict().items():
+        assert th.equal(loaded.policy.state_dict()[k], v), k
+    for ex in _extractors(loaded):
+        assert ex.features_dim == D
+        assert ex.freeze and not any(p.requires_grad for p in ex.parameters())
+    for ex in _extractors(loaded, targets=False):
+        assert _same_phi(ex, phi)
+
+
+@pytest.mark.parametrize("algo", [PPO, DQN], ids=["PPO", "DQN"])
+def test_unfrozen_extractor_is_finetuned(algo: type, cartpole_ckpt: str, tmp_path) -> None:
+    ckpt = _copy(cartpole_ckpt, tmp_path)
+    phi = _ckpt_phi(ckpt)
+    model = _make(algo, "CartPole-v1", ckpt, freeze=False)
+    online = model.policy.q_net.features_extractor if algo is DQN else model.policy.features_extractor
+    assert all(p.requires_grad for p in online.parameters())
+    assert _same_phi(online, phi)
+    model.learn(total_timesteps=64)
+    assert not _same_phi(online, phi)
+    obs = _obs_batch("CartPole-v1")
+    actions, _ = model.predict(obs, deterministic=True)
+    model.save(tmp_path / "model.zip")
+    (tmp_path / "icvf.pt").unlink()
+    loaded = algo.load(tmp_path / "model.zip", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+    # the finetuned weights came from the zip, not from a fresh network
+    loaded_online = (
+        loaded.policy.q_net.features_extractor if algo is DQN else loaded.policy.features_extractor
+    )
+    for k, v in online.state_dict().items():
+        assert th.equal(loaded_online.state_dict()[k], v)
+
+
+def test_checkpoint_file_still_present_at_load_time(cartpole_ckpt: str, tmp_path) -> None:
+    """With the checkpoint still there, the zip's (finetuned) weights win over the file's."""
+    ckpt = _copy(cartpole_ckpt, tmp_path)
+    model = _make(PPO, "CartPole-v1", ckpt, freeze=False)
+    model.learn(total_timesteps=64)
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    for k, v in model.policy.state_dict().items():
+        assert th.equal(loaded.policy.state_dict()[k], v), k
+
+
+def test_mismatched_observation_space(pendulum_ckpt: str) -> None:
+    with pytest.raises(ValueError, match=r"observation space mismatch.*\(3,\).*\(4,\)"):
+        _make(PPO, "CartPole-v1", pendulum_ckpt)
+    with pytest.raises(ValueError, match="observation space mismatch"):
+        ICVFFeaturesExtractor(gym.spaces.Box(0, 255, (3, 16, 16), np.uint8), checkpoint=pendulum_ckpt)
+
+
+def test_missing_checkpoint_without_spec(tmp_path) -> None:
+    space = gym.spaces.Box(-1, 1, (4,), np.float32)
+    with pytest.raises(FileNotFoundError, match="checkpoint not found"):
+        ICVFFeaturesExtractor(space, checkpoint=str(tmp_path / "gone.pt"))
+    with pytest.raises(FileNotFoundError, match="checkpoint not found"):
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=_policy_kwargs(str(tmp_path / "gone.pt")), device="cpu")
+
+
+def test_corrupt_checkpoint(tmp_path) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00" * 100)
+    with pytest.raises(ValueError, match="is not a readable sb3-icvf checkpoint"):
+        ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=str(bad))
+
+
+def test_member_choice(cartpole_ckpt: str) -> None:
+    space = gym.spaces.Box(-1, 1, (4,), np.float32)
+    icvf = ICVF.load(cartpole_ckpt)
+    obs = _vectors(6, 4, seed=5)
+    for member in (0, 1):
+        ex = ICVFFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=member)
+        with th.no_grad():
+            np.testing.assert_allclose(
+                ex(th.as_tensor(obs)).numpy(), icvf.representation(obs, member=member), atol=1e-6
+            )
+    with pytest.raises(ValueError, match=r"member must lie in \[0, 2\)"):
+        ICVFFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=2)
+
+
+class _TinyImageEnv(gym.Env):
+    """16x16 RGB frames (HWC, as most image envs), two actions, 20-step episodes."""
+
+    observation_space = gym.spaces.Box(0, 255, (16, 16, 3), np.uint8)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self._frame(), {}
+
+    def step(self, action):
+        self._t += 1
+        return self._frame(), float(action), False, self._t >= 20, {}
+
+    def _frame(self) -> np.ndarray:
+        return self.np_random.integers(0, 256, (16, 16, 3), dtype=np.uint8)
+
+
+def test_image_env_with_impala_checkpoint(tmp_path) -> None:
+    frames = np.random.default_rng(0).integers(0, 256, (32, 16, 16, 3), dtype=np.uint8)
+    ckpt = _train_checkpoint(
+        tmp_path / "img.pt", frames, 16, encoder="impala", batch_size=8, hidden_dims=(16, D)
+    )
+    model = PPO(
+        "CnnPolicy",
+        _TinyImageEnv(),
+        n_steps=16,
+        batch_size=16,
+        n_epochs=1,
+        policy_kwargs=_policy_kwargs(ckpt),
+        seed=0,
+        device="cpu",
+    )
+    extractor = model.policy.features_extractor
+    assert extractor.features_dim == D
+    # PPO's orthogonal init (ortho_init=True) must not overwrite the pretrained conv encoder
+    weights = load_checkpoint(ckpt)["network"]
+    encoder = {k.removeprefix("encoder."): v for k, v in weights.items() if k.startswith("encoder.")}
+    assert encoder and encoder.keys() == extractor.encoder.state_dict().keys()
+    for k, v in extractor.encoder.state_dict().items():
+        assert th.equal(v, encoder[k]), k
+    model.learn(total_timesteps=16)
+    obs = frames[:4].transpose(0, 3, 1, 2)  # the policy sees channel-first frames (VecTransposeImage)
+    with th.no_grad():
+        feats = model.policy.extract_features(
+            th.as_tensor(obs), model.policy.features_extractor
+        )  # SB3 divides by 255 here, as the pretrainer does
+    np.testing.assert_allclose(feats.numpy(), ICVF.load(ckpt).representation(obs), atol=1e-5)
+    actions, _ = model.predict(obs, deterministic=True)
+    model.save(tmp_path / "img.zip")
+    (tmp_path / "img.pt").unlink()
+    loaded = PPO.load(tmp_path / "img.zip", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+
+
+def test_apply_still_applies_other_functions(cartpole_ckpt: str) -> None:
+    ex = ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=cartpole_ckpt)
+    seen = []
+    ex.apply(seen.append)
+    assert ex in seen and ex.phi in seen
+
+
+def test_monolithic_checkpoint_gives_the_encoder_output(tmp_path) -> None:
+    ckpt = _train_checkpoint(tmp_path / "mono.pt", _vectors(160, 4), 40, variant="monolithic")
+    ex = ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=ckpt)
+    assert ex.features_dim == 4 and ex.phi is None
+    obs = _vectors(5, 4, seed=9)
+    np.testing.assert_array_equal(ex(th.as_tensor(obs)).numpy(), obs)

@@ -1,0 +1,87 @@
+"""Smoke runs of the scripts and the CLI: small configs, real training, real checks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from sb3_icvf.cli import main as cli_main
+from sb3_icvf.data import PassiveDataset
+
+
+def test_gridworld_smoke_learned_beats_random(tmp_path):
+    from scripts.gridworld_icvf import main
+
+    res = main(["--smoke", "--out", str(tmp_path), "--json", str(tmp_path / "m.json")])
+    for key in (
+        "spearman_vzz",
+        "probe_rel_error",
+        "probe_rel_error_svd",
+        "probe_rel_error_random",
+        "probe_rel_error_no_intent",
+        "steps",
+        "seconds",
+    ):
+        assert key in res
+    # a few hundred steps already make phi far more predictive of goal values than random init
+    assert res["probe_rel_error"] < res["probe_rel_error_random"] - 0.2
+    assert res["spearman_vzz"] > 0.2
+    assert res["probe_rel_error_svd"] < 0.1
+    assert (tmp_path / "gridworld_icvf.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "m.json").read_text())["steps"] == res["steps"]
+
+
+def test_bench_smoke(tmp_path):
+    from scripts.bench_pretrain import main
+
+    out = tmp_path / "bench.json"
+    res = main(["--smoke", "--json", str(out)])
+    data = json.loads(out.read_text())
+    for key in ("gemm_gflops", "state_steps_per_s", "state_utilisation", "image_steps_per_s", "image_utilisation"):
+        assert data[key] > 0
+        assert data[key] == res[key]
+
+
+def _npz(tmp_path):
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((600, 5)).astype(np.float32)
+    ends = np.zeros(600, dtype=bool)
+    ends[99::100] = True
+    path = tmp_path / "data.npz"
+    PassiveDataset.from_arrays(obs, ends).save_npz(path)
+    return path
+
+
+def test_cli_pretrain_and_resume(tmp_path, capsys):
+    data = _npz(tmp_path)
+    ckpt = tmp_path / "icvf.pt"
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("hidden_dims: [16, 8]\nbatch_size: 32\n")
+    args = ["pretrain", "--data", str(data), "--out", str(ckpt), "--config", str(cfg), "--log-interval", "10"]
+    assert cli_main([*args, "--steps", "20", "--set", "learning_rate=1e-3"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 20
+    assert cli_main([*args, "--steps", "30", "--set", "learning_rate=1e-3"]) == 0  # resumes at 20
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 30
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--set", "hidden_dim=4"], "unknown ICVF config keys"),
+        (["--set", "novalue"], "key=value"),
+        (["--config", "missing.yaml"], "config file not found"),
+    ],
+)
+def test_cli_bad_input(tmp_path, capsys, extra, message):
+    data = _npz(tmp_path)
+    code = cli_main(["pretrain", "--data", str(data), "--out", str(tmp_path / "x.pt"), "--steps", "5", *extra])
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_missing_dataset(tmp_path, capsys):
+    code = cli_main(["pretrain", "--data", str(tmp_path / "nope.npz"), "--out", str(tmp_path / "x.pt"), "--steps", "5"])
+    assert code == 2
+    assert "nope.npz" in capsys.readouterr().err
