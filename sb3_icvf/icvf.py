@@ -77,7 +77,10 @@ class ICVFConfig:
             value = getattr(self, f.name)
             if f.type in ("float", "int") and not isinstance(value, bool):
                 try:
-                    setattr(self, f.name, float(value) if f.type == "float" else int(value))
+                    number = float(value)
+                    if f.type == "int" and not number.is_integer():
+                        raise ValueError
+                    setattr(self, f.name, number if f.type == "float" else int(number))
                 except (TypeError, ValueError):
                     raise ValueError(f"config key {f.name!r} must be a {f.type}, got {value!r}") from None
         self.hidden_dims = tuple(int(h) for h in self.hidden_dims)

@@ -55,7 +55,9 @@ def test_hwc_images_get_chw_without_copy() -> None:
     assert ds.observations is x
     assert ds.observation_space == spaces.Box(0, 255, (3, 6, 5), np.uint8)
     batch = ds.get(np.array([2, 5]))
-    assert batch.dtype == np.uint8 and batch.shape == (2, 3, 6, 5) and batch.flags.c_contiguous
+    assert batch.dtype == np.uint8 and batch.shape == (2, 3, 6, 5)
+    assert not np.shares_memory(batch, x)  # a view of the gathered batch, never of the stored frames
+    assert batch.base is not None and batch.base.flags.c_contiguous  # channels-last memory, as convs prefer
     np.testing.assert_array_equal(batch, x[[2, 5]].transpose(0, 3, 1, 2))
 
 

@@ -222,7 +222,8 @@ class PassiveDataset:
         """
         batch = self.observations[np.asarray(indices)]
         if self.image_layout == "hwc":
-            return np.ascontiguousarray(np.moveaxis(batch, -1, -3))
+            # a channel-first view of the fresh batch: its memory is channels-last, as convolutions prefer
+            return np.moveaxis(batch, -1, -3)
         if self.image_layout == "chw":
             return np.asarray(batch)
         return np.asarray(batch, dtype=np.float32)

@@ -34,7 +34,7 @@ class GridworldConfig:
     gamma: float = 0.95
     hidden_dims: tuple[int, ...] = (64, 16)  # d = 16, well below the 104 states
     batch_size: int = 256
-    learning_rate: float = 1e-3
+    learning_rate: float = 2e-3
     tau: float = 0.05
     expectile: float = 0.9
     final_activation: bool = False

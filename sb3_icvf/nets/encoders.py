@@ -67,6 +67,8 @@ def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tup
         module: nn.Module = NatureCNN(observation_space, **kwargs)
     else:
         module = ImpalaEncoder(observation_space.shape[0], **kwargs)
+    # channels-last weights make the convolutions run in NHWC, about twice as fast on CPU
+    module = module.to(memory_format=th.channels_last)
     with th.no_grad():
         dim = module(th.zeros((1, *observation_space.shape))).shape[1]
     return module, int(dim)

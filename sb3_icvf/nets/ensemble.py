@@ -54,20 +54,22 @@ class EnsembleMLP(nn.Module):
         return self.dims[-1]
 
     def _act(self, h: th.Tensor, last: bool) -> th.Tensor:
-        return th.relu(h) if (not last or self.final_activation) else h
+        # in place: h is a fresh GEMM output that no backward needs (saves a pass over memory)
+        return th.relu_(h) if (not last or self.final_activation) else h
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         e, d0 = self.ensemble_size, self.dims[0]
         n_layers = len(self.dims)
+        # GEMM then an in-place bias add: cheaper on CPU than addmm/baddbmm's broadcast-copy of the bias
         if x.dim() == 2:
             # activation on the contiguous (B, E * d0) product, then a free transposed view
-            h = self._act(th.addmm(self.bias0, x, self.weight0), n_layers == 1)
+            h = self._act(th.mm(x, self.weight0).add_(self.bias0), n_layers == 1)
             h = h.view(x.shape[0], e, d0).transpose(0, 1)
         else:
             w0 = self.weight0.view(self.in_dim, e, d0).transpose(0, 1)
-            h = self._act(th.baddbmm(self.bias0.view(e, 1, d0), x, w0), n_layers == 1)
+            h = self._act(th.bmm(x, w0).add_(self.bias0.view(e, 1, d0)), n_layers == 1)
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = self._act(th.baddbmm(b, h, w), i == n_layers - 2)
+            h = self._act(th.bmm(h, w).add_(b), i == n_layers - 2)
         return h
 
     def forward_member(self, x: th.Tensor, k: int) -> th.Tensor:
@@ -91,4 +93,4 @@ class EnsembleLinear(nn.Module):
         self.bias = nn.Parameter(th.zeros(ensemble_size, 1, out_dim))
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        return th.baddbmm(self.bias, x, self.weight)
+        return th.bmm(x, self.weight).add_(self.bias)
