@@ -55,22 +55,34 @@ def time_steps(model: ICVF, steps: int, warmup: int) -> float:
     return best
 
 
-def bench_state(steps: int, warmup: int, seed: int = 0) -> float:
+def gemm_fraction(model: ICVF, steps: int = 3) -> float:
+    """Share of a training step's CPU time spent in matmul/conv kernels (torch profiler)."""
+    from torch.profiler import profile
+
+    with profile() as prof:
+        for _ in range(steps):
+            model.train_step()
+    events = prof.key_averages()
+    kernels = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm", "aten::mkldnn_convolution",
+               "aten::convolution_backward")
+    total = sum(e.self_cpu_time_total for e in events)
+    return sum(e.self_cpu_time_total for e in events if e.key in kernels) / max(total, 1e-9)
+
+
+def state_model(seed: int = 0) -> ICVF:
     """(a) 29-d observations, [256, 256], d 256, ensemble 2, batch 256."""
     rng = np.random.default_rng(seed)
     obs = rng.standard_normal((100_000, 29)).astype(np.float32)
     ds = PassiveDataset.from_arrays(obs, _episodes(len(obs), 1000))
-    model = ICVF(ds, preset="state", hidden_dims=(256, 256), ensemble_size=2, batch_size=256, seed=seed)
-    return time_steps(model, steps, warmup)
+    return ICVF(ds, preset="state", hidden_dims=(256, 256), ensemble_size=2, batch_size=256, seed=seed)
 
 
-def bench_image(steps: int, warmup: int, seed: int = 0) -> float:
+def image_model(seed: int = 0) -> ICVF:
     """(b) 64x64x3 uint8 frames, IMPALA encoder, batch 64."""
     rng = np.random.default_rng(seed)
     frames = rng.integers(0, 256, size=(5_000, 64, 64, 3), dtype=np.uint8)
     ds = PassiveDataset.from_arrays(frames, _episodes(len(frames), 100))
-    model = ICVF(ds, preset="image", hidden_dims=(256, 256), ensemble_size=2, seed=seed)
-    return time_steps(model, steps, warmup)
+    return ICVF(ds, preset="image", hidden_dims=(256, 256), ensemble_size=2, seed=seed)
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -78,6 +90,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--json", default=None, help="write the flat results object here")
     parser.add_argument("--smoke", action="store_true", help="two timed steps per config (for tests)")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--breakdown", action="store_true", help="also profile the share of time in GEMM/conv")
     parser.add_argument("--state-steps", type=int, default=30)
     parser.add_argument("--image-steps", type=int, default=3)
     args = parser.parse_args(argv)
@@ -85,8 +98,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         th.set_num_threads(args.threads)
     s_steps, i_steps, warm = (2, 1, 1) if args.smoke else (args.state_steps, args.image_steps, 3)
     gemm = gemm_gflops(512 if args.smoke else 2048, 2 if args.smoke else 10)
-    state = bench_state(s_steps, warm)
-    image = bench_image(i_steps, 1)
+    models = {"state": state_model(), "image": image_model()}
+    state = time_steps(models["state"], s_steps, warm)
+    image = time_steps(models["image"], i_steps, 1)
     res = {
         "threads": th.get_num_threads(),
         "gemm_gflops": gemm,
@@ -95,10 +109,16 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "image_steps_per_s": image,
         "image_utilisation": image * IMAGE_GFLOP / gemm,
     }
+    if args.breakdown:
+        for name, model in models.items():
+            res[f"{name}_gemm_time_fraction"] = gemm_fraction(model, 1 if args.smoke or name == "image" else 5)
     print(f"{'config':<8}{'steps/s':>12}{'GFLOP/step':>12}{'GFLOP/s':>10}{'utilisation':>13}")
     for name, sps, w in (("state", state, STATE_GFLOP), ("image", image, IMAGE_GFLOP)):
         print(f"{name:<8}{sps:>12.2f}{w:>12.2f}{sps * w:>10.1f}{sps * w / gemm:>13.3f}")
     print(f"float32 GEMM rate: {gemm:.1f} GFLOP/s on {res['threads']} threads")
+    for name in ("state", "image"):
+        if f"{name}_gemm_time_fraction" in res:
+            print(f"{name}: {res[f'{name}_gemm_time_fraction']:.0%} of step time in matmul/conv kernels")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=2)
