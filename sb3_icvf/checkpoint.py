@@ -8,7 +8,6 @@ for resuming, the target network, optimizer and RNG states.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +16,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.preprocessing import is_image_space
 
+from sb3_icvf.data.io import atomic_write
+
 FORMAT = "sb3-icvf-checkpoint"
 VERSION = 1
 REQUIRED_KEYS = ("format", "version", "method", "config", "observation_space", "features_dim", "network")
@@ -24,19 +25,9 @@ REQUIRED_KEYS = ("format", "version", "method", "config", "observation_space", "
 
 def atomic_save(obj: Any, path: str | os.PathLike) -> Path:
     """``torch.save`` to a temporary file beside ``path``, then rename: a crash never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            th.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    with atomic_write(path) as f:
+        th.save(obj, f)
+    return Path(path)
 
 
 def space_to_dict(space: gym.spaces.Box) -> dict[str, Any]:
