@@ -1,5 +1,8 @@
 """Benchmark ICVF update steps/s and their utilisation of this machine's float32 GEMM rate.
 
+The GEMM rate is the best of 10 2048x2048 float32 matmuls, measured before and after the
+configs (the higher is used), at the bench's thread count.
+
     python scripts/bench_pretrain.py --json results/bench_pretrain.json
     python scripts/bench_pretrain.py --smoke            # a few steps, for tests
 
@@ -101,6 +104,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     models = {"state": state_model(), "image": image_model()}
     state = time_steps(models["state"], s_steps, warm)
     image = time_steps(models["image"], i_steps, 1)
+    # the rate fluctuates on shared machines: take the best of before and after (the stricter ratio)
+    gemm = max(gemm, gemm_gflops(512 if args.smoke else 2048, 2 if args.smoke else 10))
     res = {
         "threads": th.get_num_threads(),
         "gemm_gflops": gemm,
