@@ -93,6 +93,7 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
         self.phi = network.phi if isinstance(network, MultilinearICVF) else None
         self.member = member
         self.freeze = freeze
+        self.checkpoint_path = str(checkpoint)
         if freeze:
             self.requires_grad_(False)
         _publish_spec(str(checkpoint), spec)

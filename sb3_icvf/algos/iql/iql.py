@@ -1,0 +1,200 @@
+"""Implicit Q-Learning (Kostrikov et al. 2021) as an offline SB3 ``OffPolicyAlgorithm``.
+
+Three updates per gradient step, each a short method that reads against the paper:
+V(s) by expectile regression on min_i Q_target_i(s, a); Q(s, a) by TD towards r + gamma V(s');
+the actor by advantage-weighted regression, weights exp(beta (Q - V)) clipped at 100.
+Defaults follow d3rlpy / CORL (expectile 0.7, temperature 3.0, lr 3e-4, batch 256, tau 0.005).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+
+from sb3_icvf.algos.iql.policies import CnnPolicy, IQLPolicy, MlpPolicy, MultiInputPolicy
+from sb3_icvf.algos.offline import OfflineAlgorithmMixin
+
+
+class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
+    """Offline IQL for continuous (Box) actions.
+
+    :param policy: "MlpPolicy", "CnnPolicy", "MultiInputPolicy" or an ``IQLPolicy`` subclass.
+    :param env: environment for the spaces and evaluation (never stepped by ``learn``).
+    :param dataset: an ``OfflineDataset`` with Box actions (or attach later with ``set_dataset``).
+    :param learning_rate: Adam learning rate of all three networks.
+    :param batch_size: transitions per gradient step.
+    :param tau: Polyak rate of the target Q network.
+    :param gamma: discount.
+    :param expectile: expectile of the value regression (0.7; the maze configs use 0.9).
+    :param temperature: inverse temperature beta of the advantage weights (3.0; mazes use 10).
+    :param max_weight: clip of exp(beta * advantage).
+    :param actor_lr_schedule: "constant" or "cosine" (cosine decay of the actor's lr over learn()).
+    :param passive_dataset: passive data for the representation regulariser.
+    :param representation_alpha: weight of the ICVF loss added to V's loss each step (0 = off;
+        the paper used 100 for Antmaze, 10 for XMagical).
+    :param policy_kwargs: e.g. ``features_extractor_class=ICVFFeaturesExtractor``,
+        ``actor="gaussian"``, ``share_features_extractor=True``.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: IQLPolicy
+
+    def __init__(
+        self,
+        policy: str | type[IQLPolicy],
+        env: Any,
+        dataset: Any = None,
+        learning_rate: float = 3e-4,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        expectile: float = 0.7,
+        temperature: float = 3.0,
+        max_weight: float = 100.0,
+        actor_lr_schedule: str = "constant",
+        passive_dataset: Any = None,
+        representation_alpha: float = 0.0,
+        policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if not 0.0 < expectile < 1.0:
+            raise ValueError(f"expectile must lie in (0, 1), got {expectile}")
+        if temperature < 0 or max_weight <= 0:
+            raise ValueError("temperature must be >= 0 and max_weight > 0")
+        if actor_lr_schedule not in ("constant", "cosine"):
+            raise ValueError(f"unknown actor_lr_schedule {actor_lr_schedule!r}; valid: 'constant', 'cosine'")
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=1,  # the dataset is the buffer
+            learning_starts=0,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=1,
+            gradient_steps=1,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            supported_action_spaces=(spaces.Box,),
+            support_multi_env=False,
+            sde_support=False,
+        )
+        self.expectile = expectile
+        self.temperature = temperature
+        self.max_weight = max_weight
+        self.actor_lr_schedule = actor_lr_schedule
+        self.representation_alpha = representation_alpha
+        if _init_setup_model:
+            self._setup_model()
+        if dataset is not None:
+            self.set_dataset(dataset)
+        if _init_setup_model and (passive_dataset is not None or representation_alpha > 0):
+            self.set_passive_dataset(passive_dataset)
+
+    def _representation_extractor(self) -> Any:
+        return self.policy.vf_features_extractor
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._learn_start, self._learn_total = 0, 1
+
+    def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> Any:
+        out = super()._setup_learn(total_timesteps, *args, **kwargs)
+        self._learn_start, self._learn_total = self.num_timesteps, max(out[0] - self.num_timesteps, 1)
+        return out
+
+    # ------------------------------------------------------------------ the three losses
+    def value_loss(self, v: th.Tensor, target_q: th.Tensor) -> th.Tensor:
+        """Expectile regression of V(s) on min_i Q_target_i(s, a)."""
+        diff = target_q - v
+        weight = th.where(diff < 0, 1.0 - self.expectile, self.expectile)
+        return (weight * diff.square()).mean()
+
+    def critic_loss(self, q: th.Tensor, rewards: th.Tensor, dones: th.Tensor, next_v: th.Tensor) -> th.Tensor:
+        """TD regression of both Q heads towards r + gamma (1 - done) V(s')."""
+        target = rewards + self.gamma * (1.0 - dones) * next_v
+        return (q - target.unsqueeze(0)).square().mean(dim=1).sum()
+
+    def actor_loss(self, obs: th.Tensor, actions: th.Tensor, advantage: th.Tensor) -> th.Tensor:
+        """Advantage-weighted behaviour cloning: exp(beta A) (clipped) times the BC loss."""
+        weight = th.exp(self.temperature * advantage).clamp(max=self.max_weight)
+        mean = self.policy.actor_mean(obs)
+        if self.policy.actor_type == "gaussian":
+            log_std = self.policy.actor_log_std()
+            bc = (((actions - mean) / log_std.exp()).square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
+        else:
+            bc = (mean - actions).square().sum(-1)
+        return (weight * bc).mean()
+
+    def extra_critic_loss(self) -> th.Tensor | None:
+        """The representation regulariser's term, added to the V/Q loss (None when off)."""
+        return None if self.regularizer is None else self.regularizer.loss()
+
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.policy.critic_optimizer])
+        if self.actor_lr_schedule == "cosine":
+            done = (self.num_timesteps - self._learn_start) / self._learn_total
+            for group in self.policy.actor_optimizer.param_groups:
+                group["lr"] = self.lr_schedule(self._current_progress_remaining) * 0.5 * (1 + math.cos(math.pi * done))
+        else:
+            self._update_learning_rate([self.policy.actor_optimizer])
+        p = self.policy
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
+            q_features = p.q_features(data.observations)
+            with th.no_grad():
+                target_q = p.q_values(q_features, data.actions, target=True).min(0).values
+                next_v = p.value(data.next_observations)
+            v = p.value(data.observations)
+            q = p.q_values(q_features, data.actions)
+            v_loss = self.value_loss(v, target_q)
+            q_loss = self.critic_loss(q, rewards, dones, next_v)
+            loss = v_loss + q_loss
+            extra = self.extra_critic_loss()
+            if extra is not None:
+                loss = loss + extra
+            p.critic_optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            p.critic_optimizer.step()
+            if self.regularizer is not None:
+                self.regularizer.step()
+            th._foreach_lerp_(list(p.q_net_target.parameters()), list(p.q_net.parameters()), self.tau)
+
+            advantage = (target_q - v.detach()).detach()
+            pi_loss = self.actor_loss(data.observations, data.actions, advantage)
+            p.actor_optimizer.zero_grad(set_to_none=True)
+            pi_loss.backward()
+            p.actor_optimizer.step()
+            self._n_updates += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/value_loss", float(v_loss.detach()))
+        self.logger.record("train/critic_loss", float(q_loss.detach()))
+        self.logger.record("train/actor_loss", float(pi_loss.detach()))
+        self.logger.record("train/advantage", float(advantage.mean()))
+        if extra is not None:
+            self.logger.record("train/representation_loss", float(extra.detach()))
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []
+
+
+__all__ = ["IQL"]

@@ -1,0 +1,186 @@
+"""IQL policies: an actor, twin Q as one batched module, and V(s) carrying the features extractor.
+
+By default the policy's ``features_extractor_class`` (e.g. the pretrained ICVF extractor) goes to
+V(s) only, as in the ICVF paper; Q and the actor get the default extractor of their own. With
+``share_features_extractor=True`` one extractor serves all three, and the actor reads its
+features detached, so the actor's loss never moves the encoder.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+    create_mlp,
+)
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_icvf.nets.ensemble import EnsembleMLP
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class IQLPolicy(BasePolicy):
+    """Actor, twin critic and value network for :class:`~sb3_icvf.algos.iql.IQL`.
+
+    :param net_arch: hidden sizes, a list for all three or a dict with keys ``pi``, ``qf``, ``vf``.
+    :param actor: "deterministic" (tanh MLP, squared-error BC) or "gaussian" (tanh mean,
+        state-independent log-std, log-likelihood BC).
+    :param features_extractor_class: the extractor of V(s) (and of everything when shared).
+    :param share_features_extractor: one extractor for V, Q and the actor (actor reads it detached).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        actor: str = "deterministic",
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        default_features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        share_features_extractor: bool = False,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            squash_output=True,
+            normalize_images=normalize_images,
+        )
+        if actor not in ("deterministic", "gaussian"):
+            raise ValueError(f"unknown actor {actor!r}; valid: 'deterministic', 'gaussian'")
+        if net_arch is None:
+            net_arch = [256, 256]
+        arch = net_arch if isinstance(net_arch, dict) else {"pi": net_arch, "qf": net_arch, "vf": net_arch}
+        unknown = sorted(set(arch) - {"pi", "qf", "vf"})
+        if unknown:
+            raise ValueError(f"unknown net_arch keys {unknown}; valid keys: ['pi', 'qf', 'vf']")
+        self.net_arch = arch
+        self.activation_fn = activation_fn
+        self.actor_type = actor
+        self.share_features_extractor = share_features_extractor
+        self.default_features_extractor_class = default_features_extractor_class
+        self._build(lr_schedule)
+
+    def _own_extractor(self) -> BaseFeaturesExtractor:
+        """An extractor of the default class for the networks that do not get the shared one."""
+        return self.default_features_extractor_class(self.observation_space)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        action_dim = get_action_dim(self.action_space)
+        self.vf_features_extractor = self.make_features_extractor()
+        if self.share_features_extractor:
+            self.qf_features_extractor = self.vf_features_extractor
+            self.pi_features_extractor = self.vf_features_extractor
+        else:
+            self.qf_features_extractor = self._own_extractor()
+            self.pi_features_extractor = self._own_extractor()
+        vf_dim = self.vf_features_extractor.features_dim
+        self.value_net = nn.Sequential(*create_mlp(vf_dim, 1, self.net_arch["vf"], self.activation_fn))
+        qf_dim = self.qf_features_extractor.features_dim
+        self.q_net = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
+        self.q_net_target = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
+        self.q_net_target.load_state_dict(self.q_net.state_dict())
+        self.q_net_target.requires_grad_(False)
+        pi_dim = self.pi_features_extractor.features_dim
+        self.actor_net = nn.Sequential(*create_mlp(pi_dim, action_dim, self.net_arch["pi"], self.activation_fn))
+        self.log_std = nn.Parameter(th.zeros(action_dim)) if self.actor_type == "gaussian" else None
+
+        # Q, V and their extractors learn together (one backward); the actor has its own optimizer
+        critic_modules = [self.value_net, self.q_net, self.vf_features_extractor]
+        if not self.share_features_extractor:
+            critic_modules.append(self.qf_features_extractor)
+        critic_params = [p for m in critic_modules for p in m.parameters()]
+        actor_params = list(self.actor_net.parameters())
+        if self.log_std is not None:
+            actor_params.append(self.log_std)
+        if not self.share_features_extractor:
+            actor_params += list(self.pi_features_extractor.parameters())
+        self.critic_optimizer = self.optimizer_class(critic_params, lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.actor_optimizer = self.optimizer_class(actor_params, lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            actor=self.actor_type,
+            default_features_extractor_class=self.default_features_extractor_class,
+            share_features_extractor=self.share_features_extractor,
+        )
+        return data
+
+    # ------------------------------------------------------------------ the three heads
+    def value(self, obs: PyTorchObs) -> th.Tensor:
+        """V(s), ``(B,)``."""
+        return self.value_net(self.extract_features(obs, self.vf_features_extractor)).squeeze(-1)
+
+    def q_features(self, obs: PyTorchObs) -> th.Tensor:
+        return self.extract_features(obs, self.qf_features_extractor)
+
+    def q_values(self, features: th.Tensor, actions: th.Tensor, target: bool = False) -> th.Tensor:
+        """Both Q heads on ``concat(features, action)``, ``(2, B)``."""
+        net = self.q_net_target if target else self.q_net
+        return net(th.cat([features, actions], dim=1)).squeeze(-1)
+
+    def actor_mean(self, obs: PyTorchObs) -> th.Tensor:
+        """The actor's action in [-1, 1] (tanh), reading shared features detached."""
+        features = self.extract_features(obs, self.pi_features_extractor)
+        if self.share_features_extractor:
+            features = features.detach()
+        return th.tanh(self.actor_net(features))
+
+    def actor_log_std(self) -> th.Tensor:
+        assert self.log_std is not None
+        return self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        mean = self.actor_mean(observation)
+        if deterministic or self.log_std is None:
+            return mean
+        return (mean + th.randn_like(mean) * self.actor_log_std().exp()).clamp(-1.0, 1.0)
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self._predict(obs, deterministic)
+
+    def set_training_mode(self, mode: bool) -> None:
+        super().set_training_mode(mode)
+
+
+class CnnPolicy(IQLPolicy):
+    """IQL policy for image observations (Nature CNN by default)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", NatureCNN)
+        kwargs.setdefault("default_features_extractor_class", NatureCNN)
+        super().__init__(*args, **kwargs)
+
+
+class MultiInputPolicy(IQLPolicy):
+    """IQL policy for dict observations (SB3's CombinedExtractor by default)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", CombinedExtractor)
+        kwargs.setdefault("default_features_extractor_class", CombinedExtractor)
+        super().__init__(*args, **kwargs)
+
+
+MlpPolicy = IQLPolicy

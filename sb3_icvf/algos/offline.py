@@ -1,0 +1,149 @@
+"""The shared offline learn loop: N gradient steps from a fixed dataset, SB3 callbacks per step.
+
+``OfflineAlgorithmMixin`` goes before an SB3 ``OffPolicyAlgorithm`` subclass in the MRO. It
+replaces ``learn()`` (no environment steps: the env only provides spaces and evaluation), serves
+batches from an ``OfflineDataset`` through a buffer with SB3's ``ReplayBuffer.sample`` contract,
+and keeps the dataset out of ``model.save()`` (re-attach it with ``set_dataset``).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from sb3_icvf.checkpoint import check_space_compatible
+from sb3_icvf.regularizer import ICVFRegularizer
+
+
+class DatasetReplayBuffer:
+    """Uniform transition batches from an ``OfflineDataset`` as SB3 ``ReplayBufferSamples``.
+
+    Frames are gathered from the dataset's single copy at sampling time (no second copy of next
+    observations, no per-transition Python loop). Box actions are rescaled to [-1, 1], as SB3's
+    off-policy algorithms store them for squashed policies.
+    """
+
+    def __init__(self, dataset: Any, action_space: spaces.Space, device: th.device, seed: int | None = None) -> None:
+        self.dataset = dataset
+        self.action_space = action_space
+        self.device = device
+        self.rng = np.random.default_rng(seed)
+        self._scale: tuple[np.ndarray, np.ndarray] | None = None
+        if isinstance(action_space, spaces.Box) and np.all(np.isfinite(action_space.low)) and np.all(
+            np.isfinite(action_space.high)
+        ):
+            low = action_space.low.astype(np.float32).reshape(1, -1)
+            high = action_space.high.astype(np.float32).reshape(1, -1)
+            self._scale = (low, high)
+
+    def size(self) -> int:
+        return len(self.dataset)
+
+    def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
+        idx = self.rng.integers(0, len(self.dataset), size=batch_size)
+        batch = self.dataset.get(idx)
+        actions = np.asarray(batch["actions"])
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.reshape(batch_size, 1)
+        else:
+            actions = actions.reshape(batch_size, -1).astype(np.float32, copy=False)
+            if self._scale is not None:
+                low, high = self._scale
+                actions = 2.0 * (actions - low) / (high - low) - 1.0
+
+        def to(x: np.ndarray) -> th.Tensor:
+            return th.as_tensor(x, device=self.device)
+
+        return ReplayBufferSamples(
+            observations=to(batch["observations"]),
+            actions=to(actions),
+            next_observations=to(batch["next_observations"]),
+            dones=to(np.asarray(batch["dones"], dtype=np.float32).reshape(batch_size, 1)),
+            rewards=to(np.asarray(batch["rewards"], dtype=np.float32).reshape(batch_size, 1)),
+        )
+
+
+class OfflineAlgorithmMixin:
+    """Offline training for SB3 off-policy algorithms (mix in before the algorithm class).
+
+    Also carries the representation regulariser: with ``representation_alpha > 0`` and a passive
+    dataset, each gradient step adds ``alpha * ICVF loss`` through the learner's ICVF extractor.
+    """
+
+    dataset: Any = None
+    passive_dataset: Any = None
+    regularizer: ICVFRegularizer | None = None
+    representation_alpha: float = 0.0
+
+    def _representation_extractor(self) -> Any:
+        """The features extractor that carries the pretrained representation (per algorithm)."""
+        raise NotImplementedError
+
+    def set_passive_dataset(self, passive_dataset: Any, representation_alpha: float | None = None) -> None:
+        """Attach passive data for the regulariser (again after ``load``: the zip holds no datasets)."""
+        if representation_alpha is not None:
+            self.representation_alpha = representation_alpha
+        self.passive_dataset = passive_dataset
+        self.regularizer = None
+        if self.representation_alpha > 0:
+            if passive_dataset is None:
+                raise ValueError("representation_alpha > 0 needs a passive_dataset")
+            self.regularizer = ICVFRegularizer(
+                self._representation_extractor(), passive_dataset, self.representation_alpha, self.device
+            )
+
+    def _check_dataset(self, dataset: Any) -> None:
+        if dataset is None:
+            raise ValueError("dataset is None")
+        if len(dataset) < 2:
+            raise ValueError(f"the offline dataset has {len(dataset)} transitions; at least 2 are needed")
+        check_space_compatible(dataset.observation_space, self.observation_space, "offline dataset")
+        if hasattr(dataset, "check_spaces"):
+            dataset.check_spaces((self.observation_space, self.action_space))
+
+    def set_dataset(self, dataset: Any) -> None:
+        """Attach the offline dataset (checked against the model's spaces) that ``learn`` trains on."""
+        self._check_dataset(dataset)
+        self.dataset = dataset
+        self.replay_buffer = DatasetReplayBuffer(dataset, self.action_space, self.device, self.seed)  # type: ignore[assignment]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "dataset", "passive_dataset", "regularizer"]  # type: ignore[misc]
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 1000,
+        tb_log_name: str = "run",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> Any:
+        """Run ``total_timesteps`` gradient steps on the dataset; callbacks fire once per step."""
+        if self.dataset is None:
+            raise ValueError("no offline dataset attached: pass dataset=... or call set_dataset() before learn()")
+        if isinstance(total_timesteps, bool) or int(total_timesteps) != total_timesteps or total_timesteps <= 0:
+            raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps!r}")
+        total_timesteps, callback = self._setup_learn(  # type: ignore[attr-defined]
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        t0, n0 = time.perf_counter(), self.num_timesteps
+        while self.num_timesteps < total_timesteps:
+            self.train(gradient_steps=1, batch_size=self.batch_size)  # type: ignore[attr-defined]
+            self.num_timesteps += 1
+            callback.update_locals(locals())
+            if not callback.on_step():
+                break
+            if log_interval and self.num_timesteps % log_interval == 0:
+                elapsed = max(time.perf_counter() - t0, 1e-9)
+                self.logger.record("time/gradient_steps_per_s", (self.num_timesteps - n0) / elapsed)
+                self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+                self.logger.dump(step=self.num_timesteps)
+        callback.on_training_end()
+        return self
