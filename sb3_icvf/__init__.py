@@ -1,13 +1,25 @@
 """sb3-icvf: intention-conditioned value functions (ICVF) for Stable-Baselines3.
 
 Pre-train phi(s) on passive (action- and reward-free) data, then hand it to any SB3 learner as
-its features extractor.
+its features extractor, or to the offline learners IQL and CQLQRDQN.
 """
 
-from sb3_icvf.data import GoalSampler, PassiveDataset
+from sb3_icvf.algos import CQLQRDQN, IQL
+from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
 from sb3_icvf.extractor import ICVFFeaturesExtractor
 from sb3_icvf.icvf import ICVF, PRESETS, ICVFConfig
 
 __version__ = "0.1.0"
 
-__all__ = ["ICVF", "PRESETS", "GoalSampler", "ICVFConfig", "ICVFFeaturesExtractor", "PassiveDataset", "__version__"]
+__all__ = [
+    "CQLQRDQN",
+    "ICVF",
+    "IQL",
+    "PRESETS",
+    "GoalSampler",
+    "ICVFConfig",
+    "ICVFFeaturesExtractor",
+    "OfflineDataset",
+    "PassiveDataset",
+    "__version__",
+]

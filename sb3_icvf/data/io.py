@@ -1,4 +1,4 @@
-"""Readers and writers behind :class:`~sb3_icvf.data.passive.PassiveDataset`: npz and local Minari.
+"""Readers and writers behind the passive and offline datasets: npz and local Minari.
 
 npz writes are atomic (temporary file in the target directory, then ``os.replace``); uncompressed npz
 members can be memory-mapped. Minari is imported lazily so the package works without it.
@@ -221,6 +221,29 @@ def read_minari(
     Returns ``(observations, episode_ends, metadata)`` with ``episode_ends`` True at each episode's last
     observation. Dict observations need ``obs_key``. float64 observations are stored as float32 on the fly.
     """
+    obs, ends, _, meta = _read_minari(dataset_id_or_path, obs_key=obs_key, with_steps=False)
+    return obs, ends, meta
+
+
+def read_minari_steps(
+    dataset_id_or_path: str | os.PathLike, *, obs_key: str | None = None
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any], dict[str, Any]]:
+    """Like :func:`read_minari`, plus the T steps of every episode, concatenated in the same order.
+
+    Returns ``(observations, episode_ends, steps, metadata)``; ``steps`` maps ``actions``, ``rewards``,
+    ``terminations``, ``truncations`` (``total_steps`` rows each) and ``action_space``. Only Box and
+    Discrete action spaces are supported.
+    """
+    return _read_minari(dataset_id_or_path, obs_key=obs_key, with_steps=True)
+
+
+_MINARI_STEP_KEYS = ("actions", "rewards", "terminations", "truncations")
+
+
+def _read_minari(
+    dataset_id_or_path: str | os.PathLike, *, obs_key: str | None, with_steps: bool
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any], dict[str, Any]]:
+    """Shared reader of :func:`read_minari` and :func:`read_minari_steps` (one pass over the episodes)."""
     dataset = open_minari(dataset_id_or_path)
     space = dataset.observation_space
     if isinstance(space, spaces.Dict):
@@ -239,13 +262,29 @@ def read_minari(
         raise ValueError(
             f"obs_key={obs_key!r} given but Minari dataset {dataset.id!r} has non-dict observations"
         )
+    action_space = dataset.action_space
+    if with_steps and not isinstance(action_space, spaces.Box | spaces.Discrete):
+        raise TypeError(
+            f"Minari dataset {dataset.id!r} has {type(action_space).__name__} actions; only Box and "
+            "Discrete are supported"
+        )
 
     total = dataset.total_steps + dataset.total_episodes
     if dataset.total_episodes == 0:
         raise ValueError(f"Minari dataset {dataset.id!r} has no episodes")
     out: np.ndarray | None = None
     ends = np.zeros(total, dtype=bool)
-    row = 0
+    steps: dict[str, Any] = {}
+    if with_steps:
+        n_steps = dataset.total_steps
+        act_dtype = np.int64 if isinstance(action_space, spaces.Discrete) else np.float32
+        steps = {
+            "actions": np.empty((n_steps, *action_space.shape), dtype=act_dtype),
+            "rewards": np.empty(n_steps, dtype=np.float32),
+            "terminations": np.empty(n_steps, dtype=bool),
+            "truncations": np.empty(n_steps, dtype=bool),
+        }
+    row = step = 0
     for episode in dataset.iterate_episodes():
         obs = episode.observations[obs_key] if keys is not None else episode.observations
         obs = np.asarray(obs)
@@ -262,14 +301,20 @@ def read_minari(
                 f"Minari dataset {dataset.id!r} holds more steps than its metadata says ({total} rows)"
             )
         out[row : row + len(obs)] = obs
+        if with_steps:
+            for key in _MINARI_STEP_KEYS:
+                steps[key][step : step + len(obs) - 1] = np.asarray(getattr(episode, key))
         row += len(obs)
+        step += len(obs) - 1
         ends[row - 1] = True
     if out is None or row != total:
         raise ValueError(f"Minari dataset {dataset.id!r} holds {row} rows but its metadata says {total}")
+    if with_steps:
+        steps["action_space"] = action_space
     meta = _minari_summary(dataset)
     if obs_key is not None:
         meta["obs_key"] = obs_key
-    return out, ends, meta
+    return out, ends, steps, meta
 
 
 def write_minari_dataset(

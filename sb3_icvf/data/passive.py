@@ -68,6 +68,38 @@ def _first_nonfinite_row(obs: np.ndarray) -> int | None:
     return None
 
 
+_NPZ_EXTRA_KEYS = (
+    "sources",
+    "source_names",
+    "image_layout",
+    "metadata",
+    "observation_low",
+    "observation_high",
+)
+
+
+def npz_extra_keys(keys: Sequence[str]) -> list[str]:
+    """The optional keys written by :meth:`PassiveDataset.save_npz` (beyond frames and boundaries) in ``keys``."""
+    return [k for k in _NPZ_EXTRA_KEYS if k in keys]
+
+
+def npz_extra_kwargs(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Constructor keywords (sources, layout, metadata, space override) restored from those optional arrays."""
+    kw: dict[str, Any] = {}
+    if "sources" in arrays:
+        kw["sources"] = arrays["sources"]
+        if "source_names" in arrays:
+            kw["source_names"] = [str(s) for s in arrays["source_names"]]
+    if "image_layout" in arrays:
+        kw["image_layout"] = str(arrays["image_layout"]) or None
+    if "metadata" in arrays:
+        kw["metadata"] = io.loads_metadata(str(arrays["metadata"]))
+    if "observation_low" in arrays and "observation_high" in arrays:
+        low, high = arrays["observation_low"], arrays["observation_high"]
+        kw["observation_space"] = spaces.Box(low, high, low.shape, dtype=low.dtype)
+    return kw
+
+
 class PassiveDataset:
     """Frames of consecutive time steps with episode ends; ``i -> i + 1`` is a transition unless ``episode_ends[i]``.
 
@@ -256,11 +288,24 @@ class PassiveDataset:
         """The first ``n`` rows (a view of the observations), with row ``n - 1`` ending an episode."""
         if not 1 <= n <= len(self):
             raise ValueError(f"head needs 1 <= n <= {len(self)}, got {n}")
+        return self._derive(
+            self.observations[:n], self.episode_ends[:n], None if self.sources is None else self.sources[:n]
+        )
+
+    def take(self, rows: np.ndarray, episode_ends: np.ndarray) -> PassiveDataset:
+        """The given rows (a copy) as a new dataset with ``episode_ends``; layout, sources and metadata are kept."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return self._derive(
+            self.observations[rows], episode_ends, None if self.sources is None else self.sources[rows]
+        )
+
+    def _derive(self, obs: np.ndarray, ends: np.ndarray, sources: np.ndarray | None) -> PassiveDataset:
+        """A dataset of already-validated rows that keeps this one's layout, source names, metadata and space."""
         return PassiveDataset(
-            self.observations[:n],
-            self.episode_ends[:n],
+            obs,
+            ends,
             image_layout=self.image_layout,
-            sources=None if self.sources is None else self.sources[:n],
+            sources=sources,
             source_names=self.source_names,
             metadata=self.metadata,
             observation_space=self._observation_space if self._space_overridden else None,
@@ -311,37 +356,21 @@ class PassiveDataset:
                 f"{path} has no episode boundaries: expected 'episode_ends', 'dones' or "
                 f"'terminals'/'truncations'/'timeouts'; keys present: {keys}"
             )
-        extra = [
-            k
-            for k in (
-                "sources",
-                "source_names",
-                "image_layout",
-                "metadata",
-                "observation_low",
-                "observation_high",
-            )
-            if k in keys
-        ]
-        arrays = io.read_npz(path, [obs_key, *end_keys, *extra], mmap_keys={obs_key} if mmap else ())
+        arrays = io.read_npz(
+            path, [obs_key, *end_keys, *npz_extra_keys(keys)], mmap_keys={obs_key} if mmap else ()
+        )
         ends = np.zeros(len(arrays[obs_key]), dtype=bool)
         for k in end_keys:
             ends |= _as_bool_flags(arrays[k], k, len(ends))
-        if "sources" in arrays:
-            kw.setdefault("sources", arrays["sources"])
-            if "source_names" in arrays:
-                kw.setdefault("source_names", [str(s) for s in arrays["source_names"]])
-        if "image_layout" in arrays:
-            kw.setdefault("image_layout", str(arrays["image_layout"]) or None)
-        if "metadata" in arrays:
-            kw.setdefault("metadata", io.loads_metadata(str(arrays["metadata"])))
-        if "observation_low" in arrays and "observation_high" in arrays:
-            low, high = arrays["observation_low"], arrays["observation_high"]
-            kw.setdefault("observation_space", spaces.Box(low, high, low.shape, dtype=low.dtype))
+        kw = {**npz_extra_kwargs(arrays), **kw}
         return cls(arrays[obs_key], ends, **kw)
 
     def save_npz(self, path: str | os.PathLike, *, compress: bool = False) -> None:
         """Write everything :meth:`from_npz` restores, atomically; uncompressed files can be memory-mapped back."""
+        io.save_npz(path, self.npz_arrays(), compress=compress)
+
+    def npz_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays :meth:`save_npz` writes (observations by reference), for formats that extend it."""
         arrays: dict[str, np.ndarray] = {
             "observations": self.observations,
             "episode_ends": self.episode_ends,
@@ -354,7 +383,7 @@ class PassiveDataset:
         if self._space_overridden:
             arrays["observation_low"] = self._observation_space.low
             arrays["observation_high"] = self._observation_space.high
-        io.save_npz(path, arrays, compress=compress)
+        return arrays
 
     @classmethod
     def from_minari(

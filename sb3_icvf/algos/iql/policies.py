@@ -65,6 +65,8 @@ class IQLPolicy(BasePolicy):
             squash_output=True,
             normalize_images=normalize_images,
         )
+        if optimizer_class is th.optim.Adam and "fused" not in self.optimizer_kwargs:
+            self.optimizer_kwargs["fused"] = True  # one kernel per optimiser step: cheaper on small nets
         if actor not in ("deterministic", "gaussian"):
             raise ValueError(f"unknown actor {actor!r}; valid: 'deterministic', 'gaussian'")
         if net_arch is None:
