@@ -320,7 +320,8 @@ class ICVF:
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         # Polyak averaging as SB3's polyak_update, in one fused foreach call
-        th._foreach_lerp_(self._target_params, self._online_params, self.config.tau)
+        with th.no_grad():  # the target must stay out of autograd (else each step chains onto the last)
+            th._foreach_lerp_(self._target_params, self._online_params, self.config.tau)
         self.optimizer.step()
         info["loss"] = loss.detach()
         return info

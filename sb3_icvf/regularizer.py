@@ -67,6 +67,7 @@ class ICVFRegularizer:
 
     def step(self) -> None:
         """Update the heads and the target copy after the learner's optimiser step."""
-        th._foreach_lerp_(self._target, self._online, self.icvf.config.tau)
+        with th.no_grad():  # the target must stay out of autograd (else each step chains onto the last)
+            th._foreach_lerp_(self._target, self._online, self.icvf.config.tau)
         self.heads_optimizer.step()
         self.steps += 1

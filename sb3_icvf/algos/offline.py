@@ -127,6 +127,11 @@ class OfflineAlgorithmMixin:
         """Run ``total_timesteps`` gradient steps on the dataset; callbacks fire once per step."""
         if self.dataset is None:
             raise ValueError("no offline dataset attached: pass dataset=... or call set_dataset() before learn()")
+        if self.representation_alpha > 0 and self.regularizer is None:  # e.g. after load(): the zip holds no data
+            raise ValueError(
+                f"representation_alpha={self.representation_alpha} but no passive dataset is attached: call "
+                "set_passive_dataset() before learn() (or set_passive_dataset(None, representation_alpha=0))"
+            )
         if isinstance(total_timesteps, bool) or int(total_timesteps) != total_timesteps or total_timesteps <= 0:
             raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps!r}")
         total_timesteps, callback = self._setup_learn(  # type: ignore[attr-defined]

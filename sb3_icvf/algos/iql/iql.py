@@ -177,7 +177,8 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             p.critic_optimizer.step()
             if self.regularizer is not None:
                 self.regularizer.step()
-            th._foreach_lerp_(list(p.q_net_target.parameters()), list(p.q_net.parameters()), self.tau)
+            with th.no_grad():  # the target must stay out of autograd (else each step chains onto the last)
+                th._foreach_lerp_(list(p.q_net_target.parameters()), list(p.q_net.parameters()), self.tau)
 
             advantage = (target_q - v.detach()).detach()
             pi_loss = self.actor_loss(data.observations, data.actions, advantage)
