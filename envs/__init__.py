@@ -1,5 +1,5 @@
 """Environments for sb3-icvf experiments; importing this package registers their Gymnasium ids."""
 
-from envs import gridworld
+from envs import gridworld, sweep
 
-__all__ = ["gridworld"]
+__all__ = ["gridworld", "sweep"]

@@ -1,0 +1,246 @@
+"""Headless rasteriser for the sweep world: a pure function from a frozen scene to an RGB image.
+
+The world describes itself as a `Scene`: polygons in their owners' frames with their colours (a
+`Geometry`, fixed for an episode) and, per frame, one pose per polygon. `render_scene` turns it into an
+`(H, W, 3)` uint8 frame with OpenCV's polygon filler, so no display, pygame or OpenGL is involved. At
+384 x 384 (the original's native size) it draws as the original does: no anti-aliasing,
+integer-rounded vertices, 2 px outlines. Frames under 128 px are drawn at a power-of-two multiple of
+their size (at least 128 px) and area-averaged down, which looks like the paper's frames (384 px
+renders resized to 64 px) rather than like a coarse aliased drawing.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from envs.sweep import style
+
+Pose = tuple[float, float, float]
+"""(x, y, angle) of a frame in world coordinates."""
+
+VIEW_MODES = ("allo", "ego")
+#: The original renders 384 x 384 frames.
+NATIVE_SIZE = 384
+#: Camera zoom-out: the allocentric view shows the arena plus 2% on each side.
+ZOOM_OUT = 1.02
+#: Where the egocentric camera puts the robot, as a fraction of (width, height) from the bottom left.
+EGO_TARGET = (0.5, 0.15)
+#: Frames smaller than this are drawn at a power-of-two multiple of their size, then area-averaged.
+MIN_DRAW_SIZE = 128
+#: Outline width at the native size; other sizes scale it (at least 1 px where drawn).
+OUTLINE_PX = 2
+
+
+class Part(NamedTuple):
+    """One filled polygon: vertices (read-only (N, 2) array) in its owner's frame, fill, optional outline."""
+
+    vertices: np.ndarray
+    fill: style.RGB
+    outline: style.RGB | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Geometry:
+    """The polygons of a layer in drawing order; built once per episode, compared by identity."""
+
+    parts: tuple[Part, ...]
+
+    @functools.cached_property
+    def stacked(self) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, int, bool], ...]]:
+        """All vertices as (3, V) rows x, y, 1; each vertex's part index (V,); per part (start, end, convex)."""
+        counts = [len(p.vertices) for p in self.parts]
+        ends = np.cumsum(counts, dtype=np.int64).tolist()
+        convex = [bool(cv2.isContourConvex(p.vertices.astype(np.float32))) for p in self.parts]
+        spans = tuple(zip([0, *ends[:-1]], ends, convex, strict=True))
+        verts = np.concatenate([p.vertices for p in self.parts]) if self.parts else np.zeros((0, 2))
+        homogeneous = np.concatenate([verts.T, np.ones((1, len(verts)))])  # (3, V): x, y, 1
+        return homogeneous, np.repeat(np.arange(len(counts)), counts), spans
+
+
+@dataclass(frozen=True, eq=False)
+class Layer:
+    """A geometry placed in the world: `poses[i]` is the (x, y, angle) of part i's frame."""
+
+    geometry: Geometry
+    poses: np.ndarray
+
+    @classmethod
+    def of(cls, geometry: Geometry, poses: Sequence[Pose]) -> Layer:
+        """A layer with a read-only copy of `poses`."""
+        arr = np.array(poses, dtype=np.float64).reshape(-1, 3)
+        if len(arr) != len(geometry.parts):
+            raise ValueError(f"{len(arr)} poses for {len(geometry.parts)} parts")
+        arr.setflags(write=False)
+        return cls(geometry, arr)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A frozen snapshot of everything visible: a static background, the moving foreground, the camera.
+
+    The background (arena floor, goal zone) never moves during an episode; reusing the same `Layer`
+    object between frames lets its rasterised image be cached. `camera` is the robot's pose, which the
+    egocentric view follows; `arena_size` is the arena's half-width.
+    """
+
+    background: Layer
+    foreground: Layer
+    camera: Pose
+    arena_size: float = 1.1
+
+
+def check_size(size: int | tuple[int, int]) -> tuple[int, int]:
+    """`size` as (height, width) of positive ints, else a ValueError."""
+    if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
+        h = w = int(size)
+    else:
+        try:
+            h, w = (int(v) for v in size)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            raise ValueError(f"render size must be an int or a (height, width) pair, got {size!r}") from None
+    if h <= 0 or w <= 0:
+        raise ValueError(f"render size must be positive, got {size!r}")
+    return h, w
+
+
+def _draw_scale(h: int, w: int) -> int:
+    """Supersampling factor: 1 from MIN_DRAW_SIZE px up, else the smallest power of two reaching it."""
+    k = 1
+    while min(h, w) * k < MIN_DRAW_SIZE:
+        k *= 2
+    return k
+
+
+@functools.lru_cache(maxsize=32)
+def _allo_camera(arena_size: float, h: int, w: int) -> np.ndarray:
+    """2 x 3 affine map from world (y up) to pixel (row down) coordinates showing the whole arena."""
+    half = arena_size * ZOOM_OUT
+    sx, sy = w / (2 * half), h / (2 * half)
+    cam = np.array([[sx, 0.0, half * sx], [0.0, -sy, h - half * sy]])
+    cam.setflags(write=False)
+    return cam
+
+
+def _ego_camera(arena_size: float, camera: Pose, h: int, w: int) -> np.ndarray:
+    """2 x 3 affine map that rotates the world by -angle about `camera` and puts it at EGO_TARGET."""
+    half = arena_size * ZOOM_OUT
+    sx, sy = w / (2 * half), h / (2 * half)
+    cx, cy, a = camera
+    c, s = math.cos(a), math.sin(a)
+    ox = EGO_TARGET[0] * 2 * half - (c * cx + s * cy)
+    oy = EGO_TARGET[1] * 2 * half - (-s * cx + c * cy)
+    return np.array([[sx * c, sx * s, sx * ox], [sy * s, -sy * c, h - sy * oy]])
+
+
+def _mixer(cam: np.ndarray) -> np.ndarray:
+    """6 x 5 matrix taking a part's [cos, sin, x, y, 1] to its pixel transform rows [a, b, tx, c, d, ty]."""
+    (l00, l01, t0), (l10, l11, t1) = cam.tolist()
+    return np.array(
+        [
+            [l00, l01, 0.0, 0.0, 0.0],
+            [l01, -l00, 0.0, 0.0, 0.0],
+            [0.0, 0.0, l00, l01, t0],
+            [l10, l11, 0.0, 0.0, 0.0],
+            [l11, -l10, 0.0, 0.0, 0.0],
+            [0.0, 0.0, l10, l11, t1],
+        ]
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _allo_mixer(arena_size: float, h: int, w: int) -> np.ndarray:
+    mix = _mixer(_allo_camera(arena_size, h, w))
+    mix.setflags(write=False)
+    return mix
+
+
+def _draw(img: np.ndarray, layer: Layer, mix: np.ndarray, thickness: int) -> None:
+    """Rasterise `layer` in order onto `img` (in place); `mix` is the camera as from `_mixer`.
+
+    All vertices are transformed in one batch: per part [cos, sin, x, y, 1] -> its 2 x 3 pixel transform
+    (pose, then camera) by one matmul, gathered per vertex.
+    """
+    parts = layer.geometry.parts
+    if not parts:
+        return
+    verts, owner, spans = layer.geometry.stacked
+    poses = layer.poses
+    feats = np.empty((5, len(parts)))
+    np.cos(poses[:, 2], out=feats[0])
+    np.sin(poses[:, 2], out=feats[1])
+    feats[2:4] = poses[:, :2].T
+    feats[4] = 1.0
+    per_vertex = (mix @ feats)[:, owner].reshape(2, 3, -1)  # rows [a, b, tx] and [c, d, ty] per vertex
+    all_pts = np.rint(np.einsum("ikv,kv->vi", per_vertex, verts)).astype(np.int32)  # (V, 2) pixels
+    for (start, end, convex), (_, fill, outline) in zip(spans, parts, strict=True):
+        pts = all_pts[start:end]
+        if convex:
+            cv2.fillConvexPoly(img, pts, fill)
+        else:
+            cv2.fillPoly(img, [pts], fill)
+        if outline is not None:
+            # A `thickness`-px band on the +x / +y side of each edge, as pygame draws its 2 px lines.
+            cv2.polylines(img, [pts], True, outline, 1)
+            for k in range(1, thickness):
+                cv2.polylines(img, [pts + (k, 0)], True, outline, 1)
+                cv2.polylines(img, [pts + (0, k)], True, outline, 1)
+
+
+@functools.lru_cache(maxsize=16)
+def _blank(h: int, w: int) -> np.ndarray:
+    """A read-only frame of background colour."""
+    img = np.empty((h, w, 3), dtype=np.uint8)
+    img[:] = style.BACKGROUND
+    img.setflags(write=False)
+    return img
+
+
+@functools.lru_cache(maxsize=16)
+def _joined(first: Geometry, second: Geometry) -> Geometry:
+    """`first`'s parts then `second`'s, as one geometry (cached per pair of geometry objects)."""
+    return Geometry(first.parts + second.parts)
+
+
+@functools.lru_cache(maxsize=16)
+def _static_image(background: Layer, arena_size: float, h: int, w: int, thickness: int) -> np.ndarray:
+    """The background layer drawn allocentrically on a blank frame (read-only; cached per layer object)."""
+    img = _blank(h, w).copy()
+    _draw(img, background, _allo_mixer(arena_size, h, w), thickness)
+    img.setflags(write=False)
+    return img
+
+
+def render_scene(scene: Scene, size: int | tuple[int, int] = 64, view: str = "allo") -> np.ndarray:
+    """Draw `scene` as an `(H, W, 3)` uint8 RGB frame; `size` is an int or (height, width).
+
+    `view="allo"` shows the whole arena; `view="ego"` follows and rotates with the robot (its heading
+    points up, the robot sits at 15% of the height from the bottom, the viewport is as wide as the
+    allocentric one).
+    """
+    h, w = check_size(size)
+    if view not in VIEW_MODES:
+        raise ValueError(f"unknown view {view!r}; valid: {', '.join(VIEW_MODES)}")
+    k = _draw_scale(h, w)
+    dh, dw = h * k, w * k
+    thickness = max(1, round(OUTLINE_PX * min(dh, dw) / NATIVE_SIZE))
+    if view == "allo":
+        img = _static_image(scene.background, scene.arena_size, dh, dw, thickness).copy()
+        _draw(img, scene.foreground, _allo_mixer(scene.arena_size, dh, dw), thickness)
+    else:  # everything moves on screen: draw both layers as one batch
+        img = _blank(dh, dw).copy()
+        both = Layer(
+            _joined(scene.background.geometry, scene.foreground.geometry),
+            np.concatenate([scene.background.poses, scene.foreground.poses]),
+        )
+        _draw(img, both, _mixer(_ego_camera(scene.arena_size, scene.camera, dh, dw)), thickness)
+    while k > 1:  # exact 2 x 2 box averages (OpenCV's fast path), one halving at a time
+        k //= 2
+        img = cv2.resize(img, (w * k, h * k), interpolation=cv2.INTER_AREA)
+    return img
