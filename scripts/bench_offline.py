@@ -49,15 +49,21 @@ def _dataset(obs: np.ndarray, actions: np.ndarray, space: gym.Space, episode: in
     return OfflineDataset.from_arrays(obs, actions, rewards, np.zeros(n, bool), episode_ends=ends, action_space=space)
 
 
-def steps_per_s(train: Any, steps: int, repeats: int = 3) -> float:
-    """Best of ``repeats`` timed calls of ``train(steps)`` after one warm-up call."""
-    train(2)
-    best = 0.0
+def compare(train_a: Any, train_b: Any, steps: int, repeats: int = 5) -> tuple[float, float]:
+    """Best-of-``repeats`` steps/s of two ``train(steps)`` callables, timed in alternation.
+
+    Alternating the blocks exposes both learners to the same machine load, so their ratio is
+    steadier than either rate on a shared machine.
+    """
+    train_a(2)
+    train_b(2)
+    best = [0.0, 0.0]
     for _ in range(repeats):
-        t = time.perf_counter()
-        train(steps)
-        best = max(best, steps / (time.perf_counter() - t))
-    return best
+        for i, train in enumerate((train_a, train_b)):
+            t = time.perf_counter()
+            train(steps)
+            best[i] = max(best[i], steps / (time.perf_counter() - t))
+    return best[0], best[1]
 
 
 def bench_iql(steps: int, n: int = 20_000) -> tuple[float, float]:
@@ -73,7 +79,7 @@ def bench_iql(steps: int, n: int = 20_000) -> tuple[float, float]:
     sac.replay_buffer = data.to_replay_buffer(device=sac.device)
     for model in (iql, sac):
         model.set_logger(Logger(None, []))
-    return steps_per_s(lambda k: iql.train(k, 256), steps), steps_per_s(lambda k: sac.train(k, 256), steps)
+    return compare(lambda k: iql.train(k, 256), lambda k: sac.train(k, 256), steps)
 
 
 def bench_cql(steps: int, n: int = 2_000) -> tuple[float, float]:
@@ -88,15 +94,15 @@ def bench_cql(steps: int, n: int = 2_000) -> tuple[float, float]:
     qr.replay_buffer = data.to_replay_buffer(device=qr.device)
     for model in (cql, qr):
         model.set_logger(Logger(None, []))
-    return steps_per_s(lambda k: cql.train(k, 32), steps), steps_per_s(lambda k: qr.train(k, 32), steps)
+    return compare(lambda k: cql.train(k, 32), lambda k: qr.train(k, 32), steps)
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", default=None)
     parser.add_argument("--smoke", action="store_true")
-    parser.add_argument("--iql-steps", type=int, default=200)
-    parser.add_argument("--cql-steps", type=int, default=30)
+    parser.add_argument("--iql-steps", type=int, default=100)
+    parser.add_argument("--cql-steps", type=int, default=10)
     args = parser.parse_args(argv)
     iql_steps, cql_steps = (4, 2) if args.smoke else (args.iql_steps, args.cql_steps)
     iql, sac = bench_iql(iql_steps, 2_000 if args.smoke else 20_000)
