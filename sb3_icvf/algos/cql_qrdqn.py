@@ -65,13 +65,10 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
             policy,
             env,
             learning_rate=learning_rate,
-            buffer_size=1,  # the dataset is the buffer
-            learning_starts=0,
             batch_size=batch_size,
             tau=tau,
             gamma=gamma,
-            train_freq=1,
-            gradient_steps=1,
+            **self.OFFLINE_KWARGS,  # the dataset is the buffer
             target_update_interval=target_update_interval,
             exploration_initial_eps=eval_epsilon,
             exploration_final_eps=eval_epsilon,

@@ -75,6 +75,9 @@ class OfflineAlgorithmMixin:
     dataset, each gradient step adds ``alpha * ICVF loss`` through the learner's ICVF extractor.
     """
 
+    # what every offline learner passes to its SB3 parent: no buffer of its own, no rollouts
+    OFFLINE_KWARGS: dict[str, Any] = {"buffer_size": 1, "learning_starts": 0, "train_freq": 1, "gradient_steps": 1}
+
     dataset: Any = None
     passive_dataset: Any = None
     regularizer: ICVFRegularizer | None = None

@@ -80,13 +80,10 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             policy,
             env,
             learning_rate,
-            buffer_size=1,  # the dataset is the buffer
-            learning_starts=0,
             batch_size=batch_size,
             tau=tau,
             gamma=gamma,
-            train_freq=1,
-            gradient_steps=1,
+            **self.OFFLINE_KWARGS,  # the dataset is the buffer
             policy_kwargs=policy_kwargs,
             tensorboard_log=tensorboard_log,
             verbose=verbose,
