@@ -111,6 +111,8 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
     def _setup_model(self) -> None:
         super()._setup_model()
         self._learn_start, self._learn_total = 0, 1
+        self._q_params = list(self.policy.q_net.parameters())
+        self._q_target_params = list(self.policy.q_net_target.parameters())
 
     def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> Any:
         out = super()._setup_learn(total_timesteps, *args, **kwargs)
@@ -165,23 +167,21 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             q = p.q_values(q_features, data.actions)
             v_loss = self.value_loss(v, target_q)
             q_loss = self.critic_loss(q, rewards, dones, next_v)
-            loss = v_loss + q_loss
+            advantage = (target_q - v.detach()).detach()
+            pi_loss = self.actor_loss(data.observations, data.actions, advantage)
             extra = self.extra_critic_loss()
-            if extra is not None:
-                loss = loss + extra
+            # one backward for all three losses: the actor's parameters are disjoint from V's and Q's
+            # (shared features reach the actor detached), so the gradients equal three separate passes
+            loss = v_loss + q_loss + pi_loss if extra is None else v_loss + q_loss + pi_loss + extra
             p.critic_optimizer.zero_grad(set_to_none=True)
+            p.actor_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             p.critic_optimizer.step()
+            p.actor_optimizer.step()
             if self.regularizer is not None:
                 self.regularizer.step()
             with th.no_grad():  # the target must stay out of autograd (else each step chains onto the last)
-                th._foreach_lerp_(list(p.q_net_target.parameters()), list(p.q_net.parameters()), self.tau)
-
-            advantage = (target_q - v.detach()).detach()
-            pi_loss = self.actor_loss(data.observations, data.actions, advantage)
-            p.actor_optimizer.zero_grad(set_to_none=True)
-            pi_loss.backward()
-            p.actor_optimizer.step()
+                th._foreach_lerp_(self._q_target_params, self._q_params, self.tau)
             self._n_updates += 1
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/value_loss", float(v_loss.detach()))
