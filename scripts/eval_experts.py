@@ -1,0 +1,56 @@
+"""Evaluate the scripted SweepToTop experts on TestLayout (State observations), one row per embodiment.
+
+Usage: `python -m scripts.eval_experts --episodes 100 --json scores.json` runs seeds 0..episodes-1 and
+writes `{embodiment}_eval_score` (lower-case names) with the mean final `info["eval_score"]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import envs.sweep  # noqa: F401  (registers the ids)
+from envs.sweep.experts import SweepExpert
+from envs.sweep.ids import EMBODIMENT_NAMES, env_id
+
+
+def evaluate(embodiment: str, episodes: int) -> float:
+    """Mean final eval score of `embodiment`'s expert over TestLayout seeds 0..episodes-1."""
+    env = gym.make(env_id(embodiment, "State", "Allo", "TestLayout"))
+    expert = SweepExpert(env)
+    scores = []
+    for seed in range(episodes):
+        obs, info = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(expert(obs))
+            done = terminated or truncated
+        scores.append(float(info["eval_score"]))
+    env.close()
+    return float(np.mean(scores))
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    """Run every embodiment's expert, print a table and optionally write the scores as JSON."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--json", type=Path, default=None, help="where to write the scores")
+    args = parser.parse_args(argv)
+    results: dict[str, float] = {}
+    print(f"{'embodiment':<12} {'eval_score':>10}  (TestLayout, {args.episodes} episodes)")
+    for name in EMBODIMENT_NAMES:
+        score = evaluate(name, args.episodes)
+        results[f"{name.lower()}_eval_score"] = score
+        print(f"{name:<12} {score:>10.3f}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+if __name__ == "__main__":
+    main()
