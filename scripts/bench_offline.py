@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--json", default=None)
     parser.add_argument("--smoke", action="store_true")
     parser.add_argument("--iql-steps", type=int, default=100)
-    parser.add_argument("--cql-steps", type=int, default=10)
+    parser.add_argument("--cql-steps", type=int, default=20)
     args = parser.parse_args(argv)
     iql_steps, cql_steps = (4, 2) if args.smoke else (args.iql_steps, args.cql_steps)
     iql, sac = bench_iql(iql_steps, 2_000 if args.smoke else 20_000)
