@@ -1,4 +1,5 @@
-"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset, run the ``gridworld`` check."""
+"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset, run the ``gridworld`` check,
+``collect`` SweepToTop data."""
 
 from __future__ import annotations
 
@@ -67,6 +68,26 @@ def cmd_gridworld(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_collect(args: argparse.Namespace) -> int:
+    from sb3_icvf.collect import SweepCollectConfig, collect_sweep
+
+    cfg = SweepCollectConfig(
+        embodiment=args.embodiment,
+        obs=args.obs,
+        policy=args.policy,
+        episodes=args.episodes,
+        variant=args.variant,
+        view=args.view,
+        seed=args.seed,
+        render_size=args.render_size,
+        noise_std=args.noise_std,
+        pause_prob=args.pause_prob,
+    )
+    summary = collect_sweep(cfg, args.out, args.format, overwrite=args.overwrite, progress=not args.no_progress)
+    print(json.dumps(summary))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -90,6 +111,29 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--steps", type=int, default=None)
     g.add_argument("--out", default="results/gridworld")
     g.set_defaults(func=cmd_gridworld)
+
+    c = sub.add_parser("collect", help="collect a dataset from an env with a scripted policy")
+    c_sub = c.add_subparsers(dest="env_name", required=True)
+    s = c_sub.add_parser(
+        "sweep",
+        help="SweepToTop episodes -> a local Minari dataset (--out is its id, under MINARI_DATASETS_PATH) "
+        "or a compressed .npz (--out is the file); both load as PassiveDataset or OfflineDataset",
+    )
+    s.add_argument("--embodiment", default="Shortstick", help="Gripper, Shortstick, Mediumstick or Longstick")
+    s.add_argument("--obs", default="State", help="State or Pixels")
+    s.add_argument("--policy", default="expert", help="expert, noisy or random")
+    s.add_argument("--episodes", type=int, required=True)
+    s.add_argument("--out", required=True, help="Minari dataset id (e.g. sweep/shortstick-state-expert-v0) or .npz path")
+    s.add_argument("--format", default="minari", help="minari (default) or npz")
+    s.add_argument("--variant", default="TestLayout", help="Demo, TestLayout, TestShape, TestColor, TestDynamics, TestAll")
+    s.add_argument("--view", default="Allo", help="Allo or Ego")
+    s.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
+    s.add_argument("--render-size", type=int, default=64, help="frame size of Pixels observations")
+    s.add_argument("--noise-std", type=float, default=0.3, help="action noise of the noisy policy")
+    s.add_argument("--pause-prob", type=float, default=0.1, help="pause probability of the noisy policy")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    s.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    s.set_defaults(func=cmd_collect)
     return parser
 
 
@@ -97,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, KeyError, TypeError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError, KeyError, TypeError) as exc:
         print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -24,6 +24,8 @@ from gymnasium import spaces
 
 _ZIP_LOCAL_HEADER = b"PK\x03\x04"
 _ZIP_LOCAL_HEADER_SIZE = 30
+#: Key of the extra metadata that :func:`write_minari_dataset` adds to a Minari dataset's metadata.
+MINARI_EXTRA_KEY = "sb3_icvf_metadata"
 _MINARI_WRITE_KEYS = (
     "algorithm_name",
     "author",
@@ -205,7 +207,9 @@ def _minari_summary(dataset: Any) -> dict[str, Any]:
         if k in info:
             info[k] = sorted(info[k])
     spec = dataset.env_spec
+    extra = raw.get(MINARI_EXTRA_KEY)
     return {
+        **(extra if isinstance(extra, dict) else {}),
         "source": "minari",
         "minari_dataset_id": dataset.id,
         "env_spec_id": spec.id if spec is not None else None,
@@ -325,6 +329,7 @@ def write_minari_dataset(
     *,
     data_format: str = "hdf5",
     jpeg_encoding: bool = False,
+    extra_metadata: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write whole episodes as a local Minari dataset (under ``MINARI_DATASETS_PATH``); return its directory.
 
@@ -333,6 +338,8 @@ def write_minari_dataset(
     ``env_or_spaces`` is an env id, ``gym.Env``, ``EnvSpec`` or an ``(observation_space, action_space)``
     pair. ``metadata`` holds ``create_dataset_from_buffers`` keywords (author, algorithm_name, ...).
     Images are stored losslessly unless ``jpeg_encoding``. No JAX needed; a failed write is removed.
+    ``extra_metadata`` (any JSON-friendly mapping, e.g. how the data was collected) is kept in the dataset's
+    metadata under ``"sb3_icvf_metadata"`` and merged into the readers' ``metadata``.
     """
     minari = _import_minari()
     from minari.data_collector.episode_buffer import EpisodeBuffer
@@ -393,7 +400,10 @@ def write_minari_dataset(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # minari warns about every unset metadata field
-            minari.create_dataset_from_buffers(dataset_id, buffers, **kwargs)
+            dataset = minari.create_dataset_from_buffers(dataset_id, buffers, **kwargs)
+        if extra_metadata:
+            extra = json.loads(dumps_metadata(extra_metadata))
+            dataset.storage.update_metadata({MINARI_EXTRA_KEY: extra})
     except BaseException:
         shutil.rmtree(root, ignore_errors=True)
         raise
