@@ -18,13 +18,6 @@ def _collect(*extra: str) -> int:
     return cli_main(["collect", "sweep", "--episodes", str(EPISODES), "--no-progress", *extra])
 
 
-@pytest.fixture
-def minari_root(tmp_path, monkeypatch):
-    pytest.importorskip("minari")
-    root = tmp_path / "minari"
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
-    return root
-
 
 def _check_metadata(meta: dict, obs: str, policy: str) -> None:
     assert meta["env_id"] == f"SweepToTop-Shortstick-{obs}-Allo-TestLayout-v0"

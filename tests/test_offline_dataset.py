@@ -208,14 +208,6 @@ def test_npz_box_space_and_d4rl_keys(tmp_path) -> None:
         OfflineDataset.from_npz(tmp_path / "bad.npz")
 
 
-@pytest.fixture
-def minari_root(tmp_path, monkeypatch):
-    """A private MINARI_DATASETS_PATH."""
-    pytest.importorskip("minari")
-    root = tmp_path / "minari"
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
-    return root
-
 
 def _minari_episodes(d: dict[str, Any]) -> list[dict[str, np.ndarray]]:
     """Split _toy arrays into Minari episodes."""

@@ -243,14 +243,6 @@ def _episodes(lengths, obs_fn, n_actions: int = 2, seed: int = 0) -> list[dict]:
     return out
 
 
-@pytest.fixture
-def minari_root(tmp_path, monkeypatch):
-    """A private MINARI_DATASETS_PATH."""
-    pytest.importorskip("minari")
-    root = tmp_path / "minari"
-    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
-    return root
-
 
 def test_minari_image_round_trip(minari_root) -> None:
     space = spaces.Box(0, 255, (32, 32, 3), np.uint8)
