@@ -507,7 +507,7 @@ def test_iql_train_uses_min_of_target_heads_and_v_of_next_obs(datasets):
     data = batches[0]
     with th.no_grad():
         heads = target_before(th.cat([data.observations, data.actions], dim=1)).squeeze(-1)  # (2, B)
-        next_v = value_before(data.next_observations).squeeze(-1)
+        next_v = value_before(data.next_observations)[0, :, 0]  # a one-member EnsembleMLP: (1, B, 1)
     assert heads.shape == (2, BATCH)
     assert (heads[0] != heads[1]).all()
     th.testing.assert_close(seen["target_q"], heads.min(0).values)

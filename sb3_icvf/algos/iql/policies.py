@@ -19,7 +19,6 @@ from stable_baselines3.common.torch_layers import (
     CombinedExtractor,
     FlattenExtractor,
     NatureCNN,
-    create_mlp,
 )
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
@@ -67,6 +66,8 @@ class IQLPolicy(BasePolicy):
         )
         if optimizer_class is th.optim.Adam and "fused" not in self.optimizer_kwargs:
             self.optimizer_kwargs["fused"] = True  # one kernel per optimiser step: cheaper on small nets
+        if activation_fn is not nn.ReLU:
+            raise ValueError(f"IQL's networks are batched ReLU MLPs; activation_fn={activation_fn.__name__} is not supported")
         if actor not in ("deterministic", "gaussian"):
             raise ValueError(f"unknown actor {actor!r}; valid: 'deterministic', 'gaussian'")
         if net_arch is None:
@@ -96,14 +97,15 @@ class IQLPolicy(BasePolicy):
             self.qf_features_extractor = self._own_extractor()
             self.pi_features_extractor = self._own_extractor()
         vf_dim = self.vf_features_extractor.features_dim
-        self.value_net = nn.Sequential(*create_mlp(vf_dim, 1, self.net_arch["vf"], self.activation_fn))
+        # single-member EnsembleMLPs: GEMM + in-place bias, cheaper on CPU than nn.Linear's addmm
+        self.value_net = EnsembleMLP(vf_dim, [*self.net_arch["vf"], 1], 1, final_activation=False)
         qf_dim = self.qf_features_extractor.features_dim
         self.q_net = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
         self.q_net_target = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.requires_grad_(False)
         pi_dim = self.pi_features_extractor.features_dim
-        self.actor_net = nn.Sequential(*create_mlp(pi_dim, action_dim, self.net_arch["pi"], self.activation_fn))
+        self.actor_net = EnsembleMLP(pi_dim, [*self.net_arch["pi"], action_dim], 1, final_activation=False)
         self.log_std = nn.Parameter(th.zeros(action_dim)) if self.actor_type == "gaussian" else None
 
         # Q, V and their extractors learn together (one backward); the actor has its own optimizer
@@ -133,7 +135,7 @@ class IQLPolicy(BasePolicy):
     # ------------------------------------------------------------------ the three heads
     def value(self, obs: PyTorchObs) -> th.Tensor:
         """V(s), ``(B,)``."""
-        return self.value_net(self.extract_features(obs, self.vf_features_extractor)).squeeze(-1)
+        return self.value_net(self.extract_features(obs, self.vf_features_extractor))[0, :, 0]
 
     def q_features(self, obs: PyTorchObs) -> th.Tensor:
         return self.extract_features(obs, self.qf_features_extractor)
@@ -148,7 +150,7 @@ class IQLPolicy(BasePolicy):
         features = self.extract_features(obs, self.pi_features_extractor)
         if self.share_features_extractor:
             features = features.detach()
-        return th.tanh(self.actor_net(features))
+        return th.tanh(self.actor_net(features)[0])
 
     def actor_log_std(self) -> th.Tensor:
         assert self.log_std is not None
