@@ -12,7 +12,6 @@ same OfflineDataset; the ratios are measured in one run, interleaved.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from typing import Any
 
@@ -23,6 +22,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import Logger
 
 from sb3_icvf.algos import CQLQRDQN, IQL
+from sb3_icvf.data.io import write_json
 from sb3_icvf.data.offline import OfflineDataset
 
 
@@ -119,8 +119,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"{'IQL':<12}{iql:>10.1f}{'SAC':>10}{sac:>14.1f}{iql / sac:>8.2f}")
     print(f"{'CQLQRDQN':<12}{cql:>10.1f}{'QRDQN':>10}{qrdqn:>14.1f}{cql / qrdqn:>8.2f}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        write_json(args.json, res)
     return res
 
 

@@ -13,12 +13,12 @@ count them (state config 2.16 GFLOP, image config 54.6 GFLOP).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
 import torch as th
 
+from sb3_icvf.data.io import write_json
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.icvf import ICVF
 
@@ -125,8 +125,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         if f"{name}_gemm_time_fraction" in res:
             print(f"{name}: {res[f'{name}_gemm_time_fraction']:.0%} of step time in matmul/conv kernels")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        write_json(args.json, res)
     return res
 
 

@@ -14,7 +14,6 @@ Each figure is the best of `--repeats` runs, the three kinds interleaved.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
@@ -22,6 +21,7 @@ import numpy as np
 from envs.sweep.env import SweepToTopEnv
 from envs.sweep.ids import EMBODIMENT_NAMES
 from envs.sweep.world import DT, SUBSTEPS
+from sb3_icvf.data.io import write_json
 
 
 def _actions(env: SweepToTopEnv, n: int, seed: int = 0) -> np.ndarray:
@@ -82,8 +82,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"{emb:12s} " + "  ".join(f"{k} {v:8.2f}" if v < 10 else f"{k} {v:8.0f}" for k, v in row.items())
         )
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+        write_json(args.json, results)
     return results
 
 

@@ -7,7 +7,6 @@ writes `{embodiment}_eval_score` (lower-case names) with the mean final `info["e
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import gymnasium as gym
@@ -16,6 +15,7 @@ import numpy as np
 import envs.sweep  # noqa: F401  (registers the ids)
 from envs.sweep.experts import SweepExpert
 from envs.sweep.ids import EMBODIMENT_NAMES, env_id
+from sb3_icvf.data.io import write_json
 
 
 def evaluate(embodiment: str, episodes: int) -> float:
@@ -47,8 +47,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         results[f"{name.lower()}_eval_score"] = score
         print(f"{name:<12} {score:>10.3f}")
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        write_json(args.json, results)
     return results
 
 

@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 
+from sb3_icvf.data.io import write_json
 from sb3_icvf.experiments.gridworld import GridworldConfig, run_gridworld
 
 
@@ -29,8 +30,7 @@ def main(argv: list[str] | None = None) -> dict:
     cfg = dataclasses.replace(cfg, **overrides)
     results = run_gridworld(cfg, args.out)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(results, fh, indent=2)
+        write_json(args.json, results)
     print(json.dumps(results))
     return results
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from sb3_icvf.data.io import write_json
 from sb3_icvf.experiments.offline_sanity import SanityConfig, run_sanity
 
 
@@ -35,8 +36,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     for task in cfg.tasks:
         print(f"{task:<10}{res[f'{task}_behaviour_return']:>12.1f}{res[f'{task}_learned_return']:>12.1f}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        write_json(args.json, res)
     print(json.dumps(res))
     return res
 

@@ -59,6 +59,13 @@ def atomic_write(path: str | os.PathLike) -> Iterator[IO[bytes]]:
             tmp.unlink()
 
 
+def write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Atomically write ``obj`` as indented JSON (results and configs of scripts and experiments)."""
+    with atomic_write(path) as f:
+        f.write((json.dumps(obj, indent=2) + "\n").encode())
+    return Path(path)
+
+
 def save_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, compress: bool = False) -> None:
     """Atomically write ``arrays`` to the npz file ``path`` (exactly that name: no ``.npz`` appended)."""
     saver = np.savez_compressed if compress else np.savez

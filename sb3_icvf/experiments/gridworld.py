@@ -8,7 +8,6 @@ phi(s) linearly for held-out goal-reaching values, against SVD-optimal and rando
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ import numpy as np
 import torch as th
 
 from envs.gridworld import FOUR_ROOMS, GridLayout, collect_passive, goal_values, hitting_icvf, one_hot
+from sb3_icvf.data.io import write_json
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.icvf import ICVF
 from sb3_icvf.probes import linear_probe_rel_error, spearman, svd_features
@@ -203,8 +203,8 @@ def run_gridworld(cfg: GridworldConfig, out_dir: str | Path | None = None) -> di
             exact_out = exact[intents, s0, :]
             plot_values(out / "gridworld_icvf.png", layout, exact_vzz, main["vzz"], exact_out, main["v_outcome"], s0,
                         intents)
-        (out / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
+        write_json(out / "config.json", dataclasses.asdict(cfg))
     results["seconds"] = time.perf_counter() - t_start
     if out_dir is not None:
-        (Path(out_dir) / "metrics.json").write_text(json.dumps(results, indent=2))
+        write_json(Path(out_dir) / "metrics.json", results)
     return results

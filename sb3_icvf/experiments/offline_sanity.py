@@ -8,7 +8,6 @@ dataset, trains offline, and compares the learned policy's return with the behav
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_icvf.algos import CQLQRDQN, IQL
+from sb3_icvf.data.io import write_json
 from sb3_icvf.data.offline import OfflineDataset
 
 Policy = Callable[[np.ndarray, np.random.Generator], Any]
@@ -150,6 +150,6 @@ def run_sanity(cfg: SanityConfig, out: str | Path | None = None) -> dict[str, fl
     if out is not None:
         path = Path(out)
         path.mkdir(parents=True, exist_ok=True)
-        (path / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
-        (path / "metrics.json").write_text(json.dumps(results, indent=2))
+        write_json(path / "config.json", dataclasses.asdict(cfg))
+        write_json(path / "metrics.json", results)
     return results
