@@ -1,7 +1,7 @@
 """Gridworld proof that the ICVF learns: learned vs exact values and linear probes of phi(s).
 
     python scripts/gridworld_icvf.py --out results/gridworld          # full run (< 5 min, 2 cores)
-    python scripts/gridworld_icvf.py --smoke --out /tmp/gw             # seconds
+    python scripts/gridworld_icvf.py --smoke --out results/gridworld_smoke   # seconds
 
 The last line of output is one JSON object with the metrics.
 """
