@@ -12,7 +12,6 @@ import dataclasses
 import os
 import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -489,15 +488,4 @@ class ICVF:
         return model
 
 
-def load_representation_spec(path: str | os.PathLike) -> dict[str, Any]:
-    """What a features extractor needs to rebuild phi without the weights file."""
-    ckpt = load_checkpoint(path)
-    return {
-        "method": ckpt["method"],
-        "config": ckpt["config"],
-        "observation_space": ckpt["observation_space"],
-        "features_dim": ckpt["features_dim"],
-    }
-
-
-__all__: Sequence[str] = ["ICVF", "ICVFConfig", "PRESETS", "build_network", "icvf_loss"]
+__all__ = ["ICVF", "ICVFConfig", "PRESETS", "build_network", "icvf_loss"]

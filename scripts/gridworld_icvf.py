@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     for f in dataclasses.fields(GridworldConfig):
         if f.type in ("int", "float"):
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=eval(f.type), default=None)
+            parser.add_argument(f"--{f.name.replace('_', '-')}", type={"int": int, "float": float}[f.type], default=None)
     args = parser.parse_args(argv)
     cfg = GridworldConfig.smoke() if args.smoke else GridworldConfig()
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(cfg) if getattr(args, f.name, None) is not None}

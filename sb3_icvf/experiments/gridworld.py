@@ -47,14 +47,6 @@ class GridworldConfig:
     def smoke(cls) -> GridworldConfig:
         return cls(steps=1500, n_transitions=20_000, workers=1, plot=True)
 
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> GridworldConfig:
-        valid = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(values) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown gridworld config keys {unknown}; valid keys: {valid}")
-        return cls(**values)
-
     def icvf_kwargs(self, variant: str) -> dict[str, Any]:
         return dict(
             variant=variant,

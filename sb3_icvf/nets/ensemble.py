@@ -76,10 +76,10 @@ class EnsembleMLP(nn.Module):
         """Member ``k`` alone on a ``(B, in)`` input: the representation path used downstream."""
         d0 = self.dims[0]
         n_layers = len(self.dims)
-        h = th.addmm(self.bias0[k * d0 : (k + 1) * d0], x, self.weight0[:, k * d0 : (k + 1) * d0])
+        h = th.mm(x, self.weight0[:, k * d0 : (k + 1) * d0]).add_(self.bias0[k * d0 : (k + 1) * d0])
         h = self._act(h, n_layers == 1)
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = self._act(th.addmm(b[k, 0], h, w[k]), i == n_layers - 2)
+            h = self._act(th.mm(h, w[k]).add_(b[k, 0]), i == n_layers - 2)
         return h
 
 

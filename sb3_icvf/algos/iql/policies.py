@@ -165,9 +165,6 @@ class IQLPolicy(BasePolicy):
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._predict(obs, deterministic)
 
-    def set_training_mode(self, mode: bool) -> None:
-        super().set_training_mode(mode)
-
 
 class CnnPolicy(IQLPolicy):
     """IQL policy for image observations (Nature CNN by default)."""
