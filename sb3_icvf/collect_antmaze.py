@@ -31,26 +31,22 @@ from sb3_icvf.collect import _choose, check_output, write_episodes
 from sb3_icvf.data import OfflineDataset
 
 DATASET_KINDS: tuple[str, ...] = ("play", "diverse")
-#: Hand-picked (start cell, goal cell) pairs of the "play" datasets, (row, col) in gymnasium-robotics' maps:
-#: starts in corners and dead ends, goals spread over the maze's other regions.
+#: The hand-picked goal cells of D4RL's "play" datasets, (row, col): the ``g`` cells of the maps its
+#: generation script used (``U_MAZE``, ``BIG_MAZE``, ``HARDEST_MAZE`` of ``d4rl/locomotion/maze_env.py``),
+#: whose walls are gymnasium-robotics' ``U_MAZE``, ``MEDIUM_MAZE`` and ``LARGE_MAZE`` cell for cell.
+PLAY_GOAL_CELLS: dict[str, tuple[tuple[int, int], ...]] = {
+    "UMaze": ((3, 1),),
+    "Medium": ((2, 6), (5, 1), (6, 5)),
+    "Large": ((1, 6), (3, 5), (3, 10), (5, 2), (7, 4), (7, 6), (7, 9)),
+}
+#: D4RL's play start: the ``r`` cell (1, 1) of the same maps (its play data was collected without
+#: ``--multi_start``, so every episode starts there).
+PLAY_START_CELL: tuple[int, int] = (1, 1)
+#: (start cell, goal cell) pairs of the "play" datasets: D4RL's start to each of its hand-picked goals. On
+#: arrival the ant is sent on to another hand-picked goal, so an episode tours them (D4RL's ant idled at
+#: its goal instead, which adds nothing a value function can learn from).
 PLAY_TASKS: dict[str, tuple[tuple[tuple[int, int], tuple[int, int]], ...]] = {
-    "UMaze": (((1, 1), (3, 1)), ((3, 1), (1, 1)), ((1, 3), (3, 2))),
-    "Medium": (
-        ((1, 1), (1, 6)),
-        ((1, 1), (4, 4)),
-        ((6, 1), (2, 5)),
-        ((6, 6), (1, 2)),
-        ((4, 6), (6, 1)),
-        ((1, 6), (6, 3)),
-    ),
-    "Large": (
-        ((1, 1), (1, 10)),
-        ((1, 1), (7, 4)),
-        ((7, 1), (3, 8)),
-        ((7, 10), (1, 6)),
-        ((5, 4), (7, 9)),
-        ((3, 10), (7, 1)),
-    ),
+    maze: tuple((PLAY_START_CELL, goal) for goal in goals) for maze, goals in PLAY_GOAL_CELLS.items()
 }
 #: How close (world units) the ant must come to a cell-centre waypoint before the planner moves on: a quarter
 #: of the ant's 4-unit cell, so a slightly drifting ant does not circle a waypoint (the planner's default is
@@ -73,6 +69,7 @@ class AntMazeCollectConfig:
     seed: int = 0
     controller: str | None = None
     goal_radius: float = 0.45
+    smoothing: float = 0.0
 
     def validated(self) -> AntMazeCollectConfig:
         """A copy with canonical names; ValueError naming the bad field otherwise."""
@@ -90,6 +87,8 @@ class AntMazeCollectConfig:
             raise ValueError(f"noise must be a finite number >= 0 (action noise std), got {self.noise!r}")
         if not (np.isfinite(self.goal_radius) and self.goal_radius > 0):
             raise ValueError(f"goal_radius must be a positive number, got {self.goal_radius!r}")
+        if not (np.isfinite(self.smoothing) and 0 <= self.smoothing < 1):
+            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
         return AntMazeCollectConfig(
             maze,
             kind,
@@ -99,6 +98,7 @@ class AntMazeCollectConfig:
             int(self.seed),
             self.controller,
             float(self.goal_radius),
+            float(self.smoothing),
         )
 
     @property
@@ -120,13 +120,11 @@ def ant_is_healthy(env: Any) -> bool:
     """Whether the ant of an AntMaze env is not upside down (its torso's up axis points up) and its state
     is finite. Ant-v5's height range is not used: a hop above it is no fall, and an ant on its back rests
     inside it."""
+    from envs.maze.ant_direction import torso_up_z
+
     ant = env.unwrapped.ant_env
     qpos = ant.data.qpos
-    _, qx, qy, _ = qpos[3:7]
-    return (
-        bool(np.isfinite(qpos).all() and np.isfinite(ant.data.qvel).all())
-        and 1.0 - 2.0 * (qx * qx + qy * qy) > 0.0
-    )
+    return bool(np.isfinite(qpos).all() and np.isfinite(ant.data.qvel).all()) and torso_up_z(qpos[3:7]) > 0.0
 
 
 def drive(
@@ -141,23 +139,37 @@ def drive(
     on_goal: Callable[[np.ndarray], bool] | None = None,
     goal_radius: float = 0.45,
     record: bool = True,
+    smoothing: float = 0.0,
 ) -> dict[str, Any]:
     """Run up to ``steps`` steps steering to ``planner``'s waypoints; stop when the ant flips or ``on_goal``
     (called with the position on arrival within ``goal_radius`` of ``planner.goal_xy``) returns False.
 
+    ``smoothing`` in [0, 1) low-passes the commanded direction: each step keeps that fraction of the last
+    one and adds the rest of the unit vector to the waypoint, so a new waypoint turns the ant over a few
+    steps instead of at once (sharp commanded turns are where a walking ant tips over).
+
     Returns the observations (T + 1), actions, rewards (T), ``goals_reached``, ``flipped``, ``truncated``
     (the env's time limit) and ``steps`` (T). The planner's goal may be changed by ``on_goal``.
     """
+    if not (np.isfinite(smoothing) and 0.0 <= smoothing < 1.0):
+        raise ValueError(
+            f"smoothing must be in [0, 1) (the share of the last direction kept), got {smoothing!r}"
+        )
     rng = rng if rng is not None else np.random.default_rng(0)
     low, high = env.action_space.low, env.action_space.high
     observations, actions, rewards = [obs], [], []
     waypoint = np.asarray(obs[:2], dtype=np.float64)
+    direction: np.ndarray | None = None
     reached, flipped, truncated, t = 0, False, False, 0
     while t < steps:
         xy = np.asarray(obs[:2], dtype=np.float64)
         with contextlib.suppress(ValueError):  # pressed into a wall's cell by contact: keep the last waypoint
             waypoint = planner.next_waypoint(xy)
-        action = controller.act_towards(obs, waypoint)
+        to_waypoint = waypoint - xy
+        norm = float(np.hypot(*to_waypoint))
+        target = to_waypoint / norm if norm > 1e-8 else np.zeros(2)
+        direction = target if direction is None else smoothing * direction + (1.0 - smoothing) * target
+        action = controller.act(obs, direction)
         if noise > 0:
             action = action + noise * rng.standard_normal(action.shape)
         action = np.clip(action, low, high).astype(np.float32)
@@ -210,6 +222,7 @@ def evaluate_goal_reaching(
     seed: int = 0,
     budget: int | None = None,
     noise: float = 0.0,
+    smoothing: float = 0.0,
 ) -> dict[str, Any]:
     """Fraction of planner goals the controller reaches in ``maze`` within ``budget`` steps (default: the env's
     time limit, 700 for UMaze, 1000 for Medium and Large, as D4RL evaluates).
@@ -246,6 +259,7 @@ def evaluate_goal_reaching(
                 rng=rng,
                 goal_radius=GOAL_RADIUS,
                 record=False,
+                smoothing=smoothing,
             )
             path_cells.append(len(grid.shortest_path(start, goal)) - 1)
             flips += int(out["flipped"])
@@ -284,7 +298,7 @@ def collect_antmaze_episodes(
     grid = MazeGrid.from_env(env)
     rng = np.random.default_rng(cfg.seed)
     free = grid.free_cell_list()
-    play_goals = sorted({g for _, g in PLAY_TASKS[cfg.maze]})
+    play_goals = sorted({g for _, g in PLAY_TASKS[cfg.maze]} | {s for s, _ in PLAY_TASKS[cfg.maze]})
     eval_goal = EVAL_GOAL_CELLS[cfg.maze]
 
     def next_goal(current_xy: np.ndarray) -> np.ndarray:
@@ -325,6 +339,7 @@ def collect_antmaze_episodes(
                 rng=rng,
                 on_goal=on_goal,
                 goal_radius=cfg.goal_radius,
+                smoothing=cfg.smoothing,
             )
             n = out["steps"]
             truncations = np.zeros(n, dtype=bool)

@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--mazes", nargs="+", default=list(EVAL_MAZES), help=f"subset of {EVAL_MAZES}")
     p.add_argument("--budget", type=int, default=None, help="step budget (default: the env's time limit)")
     p.add_argument("--noise", type=float, default=0.0, help="action noise std during evaluation")
+    p.add_argument(
+        "--smoothing", type=float, default=0.0, help="share of the last commanded direction kept each step"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
@@ -51,12 +54,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "episodes": args.episodes,
         "seed": args.seed,
         "noise": args.noise,
+        "smoothing": args.smoothing,
     }
     print(f"{'maze':<8} {'success':>8} {'episodes':>8} {'budget':>7} {'flipped':>7} {'steps':>7} {'s':>6}")
     for maze in mazes:
         t0 = time.perf_counter()
         r = evaluate_goal_reaching(
-            controller, maze, args.episodes, seed=args.seed, budget=args.budget, noise=args.noise
+            controller,
+            maze,
+            args.episodes,
+            seed=args.seed,
+            budget=args.budget,
+            noise=args.noise,
+            smoothing=args.smoothing,
         )
         r["seconds"] = time.perf_counter() - t0
         result[f"{maze.lower()}_goal_success"] = r["goal_success"]

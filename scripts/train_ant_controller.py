@@ -35,6 +35,9 @@ from sb3_icvf.data.io import write_json
 
 #: Ant-v5's reward weights, assumed for checkpoints that do not record theirs.
 REWARD_DEFAULTS = {"ctrl_cost_weight": 0.5, "healthy_reward": 1.0}
+#: Episode-end and tilt settings: stored transitions cannot be rewritten for others (a terminal that is
+#: no longer one has no true successor), so a run resumed with different values is refused.
+FIXED_SETTINGS = {"flip_threshold": None, "upright_weight": 0.0, "healthy_z_max": 1.0}
 CONFIGS: dict[str, dict[str, Any]] = {
     "full": {
         "total_timesteps": 400_000,
@@ -51,6 +54,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
         "max_episode_steps": 500,
         "ctrl_cost_weight": 0.1,
         "healthy_reward": 0.1,
+        "flip_threshold": 0.3,
+        "upright_weight": 0.0,
+        "healthy_z_max": None,
         "checkpoint_every": 25_000,
     },
     "smoke": {
@@ -68,6 +74,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
         "max_episode_steps": 100,
         "ctrl_cost_weight": 0.5,
         "healthy_reward": 1.0,
+        "flip_threshold": 0.3,
+        "upright_weight": 0.0,
+        "healthy_z_max": None,
         "checkpoint_every": 150,
     },
 }
@@ -113,9 +122,17 @@ def relabel_heading_frame(buffer: Any) -> int:
 class AtomicCheckpoint(BaseCallback):
     """Every ``every`` steps: model + replay buffer to ``ckpt_dir`` (atomic), actor to ``export_path``."""
 
-    def __init__(self, every: int, ckpt_dir: Path, export_path: Path, info: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        every: int,
+        ckpt_dir: Path,
+        export_path: Path,
+        info: dict[str, Any],
+        keep_dir: Path | None = None,
+    ) -> None:
         super().__init__()
         self.every, self.ckpt_dir, self.export_path, self.info = int(every), ckpt_dir, export_path, info
+        self.keep_dir = keep_dir
         self.t0 = time.perf_counter()
         self.start_steps = 0
         self.last_saved = -1
@@ -136,12 +153,19 @@ class AtomicCheckpoint(BaseCallback):
         steps = int(self.model.num_timesteps)
         self.last_saved = steps
         export_actor(self.model, self.export_path, info={**self.info, "train_steps": steps})
+        if self.keep_dir is not None:  # every checkpoint's actor, so they can be compared afterwards
+            export_actor(
+                self.model,
+                self.keep_dir / f"ant_controller_{steps:07d}.pt",
+                info={**self.info, "train_steps": steps},
+            )
         elapsed = time.perf_counter() - self.t0
         rate = (steps - self.start_steps) / max(elapsed, 1e-9)
         rewards = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
         state = {
             "ctrl_cost_weight": self.info["ctrl_cost_weight"],
             "healthy_reward": self.info["healthy_reward"],
+            **{k: self.info[k] for k in FIXED_SETTINGS},
             "observation_layout": OBSERVATION_LAYOUT,
             "num_timesteps": steps,
             "steps_per_s_this_run": rate,
@@ -164,9 +188,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--threads", type=int, default=1, help="torch intra-op threads (1 is fastest for these MLPs)"
     )
+    p.add_argument(
+        "--keep-actors", action="store_true", help="also export each checkpoint's actor to OUT/actors/"
+    )
+    p.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override config entries (numbers or none/inf), e.g. --set upright_weight=0.5",
+    )
     args = p.parse_args(argv)
 
     cfg = dict(CONFIGS[args.config])
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in cfg or key == "net_arch":
+            p.error(f"--set {item!r}: expected KEY=VALUE with KEY one of {sorted(set(cfg) - {'net_arch'})}")
+        try:
+            cfg[key] = None if value.lower() == "none" else type(cfg[key] or 0.0)(float(value))
+        except ValueError:
+            p.error(f"--set {item!r}: {value!r} is not a number")
     if args.total_timesteps is not None:
         if args.total_timesteps <= 0:
             p.error(f"--total-timesteps must be positive, got {args.total_timesteps}")
@@ -179,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
             max_episode_steps=cfg["max_episode_steps"],
             ctrl_cost_weight=cfg["ctrl_cost_weight"],
             healthy_reward=cfg["healthy_reward"],
+            flip_threshold=cfg["flip_threshold"],
+            upright_weight=cfg["upright_weight"],
+            healthy_z_max=cfg["healthy_z_max"],
         )
     )
     env.reset(seed=args.seed)
@@ -192,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         "net_arch": cfg["net_arch"],
         "ctrl_cost_weight": cfg["ctrl_cost_weight"],
         "healthy_reward": cfg["healthy_reward"],
+        **{k: cfg[k] for k in FIXED_SETTINGS},
     }
 
     if args.resume:
@@ -202,6 +248,16 @@ def main(argv: list[str] | None = None) -> int:
             model.load_replay_buffer(ckpt_dir / "replay_buffer.pkl")
             state_path = ckpt_dir / "state.json"
             saved = json.loads(state_path.read_text()) if state_path.is_file() else {}
+            changed = {
+                k: (saved.get(k, default), cfg[k])
+                for k, default in FIXED_SETTINGS.items()
+                if saved.get(k, default) != cfg[k]
+            }
+            if changed:
+                p.error(
+                    f"--resume: the checkpoint was trained with other episode-end / tilt settings "
+                    f"(recorded -> configured: {changed}); start a new run in another --out"
+                )
             old = {k: saved.get(k, default) for k, default in REWARD_DEFAULTS.items()}
             relabel_rewards(model.replay_buffer, old, {k: cfg[k] for k in REWARD_DEFAULTS})
             if (
@@ -228,7 +284,13 @@ def main(argv: list[str] | None = None) -> int:
             verbose=1,
         )
     remaining = cfg["total_timesteps"] - model.num_timesteps
-    callback = AtomicCheckpoint(cfg["checkpoint_every"], ckpt_dir, export_path, info)
+    callback = AtomicCheckpoint(
+        cfg["checkpoint_every"],
+        ckpt_dir,
+        export_path,
+        info,
+        keep_dir=args.out / "actors" if args.keep_actors else None,
+    )
     if remaining > 0:
         model.learn(remaining, callback=callback, log_interval=20, reset_num_timesteps=not args.resume)
     if callback.last_saved != model.num_timesteps:

@@ -41,6 +41,44 @@ def test_direction_env_observation_and_reward():
     assert directions[0] == directions[2] and directions[2] != directions[3]  # resampled every 3 steps
 
 
+def test_flip_ends_the_episode_and_tilt_is_penalised():
+    env = make_ant_direction_env(
+        max_episode_steps=50, flip_threshold=0.3, upright_weight=0.5, healthy_z_max=None
+    )
+    env.reset(seed=0)
+    ant = env.unwrapped
+    assert ant._healthy_z_range == (0.2, float("inf"))  # a hop is no fall
+    action = np.zeros(8, dtype=np.float32)
+    _, reward, terminated, _, info = env.step(action)
+    assert not terminated and not info["flipped"] and info["up_z"] > 0.9
+    expected = (
+        info["velocity"] @ info["direction"]
+        + info["reward_survive"]
+        + info["reward_ctrl"]
+        + info["reward_contact"]
+        - 0.5 * (1.0 - info["up_z"])
+    )
+    assert reward == pytest.approx(expected)
+    qpos, qvel = ant.data.qpos.copy(), ant.data.qvel.copy()
+    qpos[3:7] = [np.cos(np.pi / 2), np.sin(np.pi / 2), 0.0, 0.0]  # rolled 180 degrees about x: on its back
+    qpos[2] = 0.5
+    ant.set_state(qpos, qvel)
+    _, reward, terminated, _, info = env.step(action)
+    assert terminated and info["flipped"] and info["up_z"] < 0.3
+    # no healthy bonus on the step that ends it, and the full tilt penalty
+    assert reward == pytest.approx(
+        info["velocity"] @ info["direction"]
+        + info["reward_ctrl"]
+        + info["reward_contact"]
+        - 0.5 * (1.0 - info["up_z"])
+    )
+    plain = make_ant_direction_env(max_episode_steps=50)
+    plain.reset(seed=0)
+    plain.unwrapped.set_state(qpos, qvel)
+    # without flip_threshold only Ant-v5's height test applies: an ant on its back lives on
+    assert not plain.step(action)[2]
+
+
 def test_direction_env_rejects_other_ants():
     import gymnasium as gym
 
@@ -48,6 +86,12 @@ def test_direction_env_rejects_other_ants():
         AntDirectionEnv(gym.make("Ant-v5"))  # 105-d: contact forces, no x, y
     with pytest.raises(ValueError, match="resample_interval"):
         make_ant_direction_env(resample_interval=0)
+    with pytest.raises(ValueError, match="flip_threshold"):
+        make_ant_direction_env(flip_threshold=1.5)
+    with pytest.raises(ValueError, match="upright_weight"):
+        make_ant_direction_env(upright_weight=-1.0)
+    with pytest.raises(ValueError, match="healthy_z_max"):
+        make_ant_direction_env(healthy_z_max=0.1)
 
 
 def test_controller_observation_checks():
@@ -74,7 +118,7 @@ def test_controller_observation_checks():
 def trained(tmp_path_factory):
     """The smoke config trained, then resumed for a few more steps."""
     out = tmp_path_factory.mktemp("ant")
-    assert train_ant_controller.main(["--config", "smoke", "--out", str(out)]) == 0
+    assert train_ant_controller.main(["--config", "smoke", "--out", str(out), "--keep-actors"]) == 0
     first = json.loads((out / "ckpt" / "state.json").read_text())["num_timesteps"]
     assert (
         train_ant_controller.main(
@@ -93,6 +137,26 @@ def test_smoke_training_checkpoints_and_resumes(trained):
     assert not [p for p in (out / "ckpt").iterdir() if ".tmp" in p.name]
     controller = AntController.load(out / "ant_controller.pt")
     assert controller.info["train_steps"] == 400 and controller.info["config"] == "smoke"
+    assert controller.info["flip_threshold"] == train_ant_controller.CONFIGS["smoke"]["flip_threshold"]
+    kept = sorted(p.name for p in (out / "actors").iterdir())  # --keep-actors on the first run only
+    assert kept == ["ant_controller_0000150.pt", "ant_controller_0000300.pt"]
+    assert AntController.load(out / "actors" / kept[0]).info["train_steps"] == 150
+
+
+def test_resume_with_other_episode_end_settings_is_refused(trained, capsys):
+    out, _ = trained
+    with pytest.raises(SystemExit):
+        train_ant_controller.main(
+            ["--config", "smoke", "--out", str(out), "--resume", "--set", "flip_threshold=0.0"]
+        )
+    assert "other episode-end / tilt settings" in capsys.readouterr().err
+
+
+def test_set_overrides_are_checked(tmp_path, capsys):
+    for bad, message in (("nokey=1", "expected KEY=VALUE"), ("upright_weight=abc", "not a number")):
+        with pytest.raises(SystemExit):
+            train_ant_controller.main(["--config", "smoke", "--out", str(tmp_path), "--set", bad])
+        assert message in capsys.readouterr().err
 
 
 def test_resume_without_checkpoint_fails(tmp_path, capsys):

@@ -92,6 +92,39 @@ def test_play_starts_at_hand_picked_cells(controller):
     assert sum(len(ep["rewards"]) for ep in episodes) == 400
 
 
+def test_play_tasks_are_d4rls_hand_picked_cells():
+    from sb3_icvf.collect_antmaze import PLAY_GOAL_CELLS, PLAY_START_CELL
+
+    for maze, goals in PLAY_GOAL_CELLS.items():
+        grid = maze_grid(maze, "ant")
+        free = set(grid.free_cell_list())
+        assert PLAY_START_CELL in free and set(goals) <= free, maze
+        assert PLAY_TASKS[maze] == tuple((PLAY_START_CELL, g) for g in goals)
+    assert PLAY_GOAL_CELLS["Medium"] == ((2, 6), (5, 1), (6, 5))  # BIG_MAZE's g cells in D4RL
+
+
+def test_direction_smoothing(controller):
+    from envs.maze import WaypointPlanner
+    from sb3_icvf.collect_antmaze import drive, make_antmaze_env
+
+    env = make_antmaze_env("UMaze")
+    grid = maze_grid("UMaze", "ant")
+    runs = {}
+    for smoothing in (0.0, 0.9):
+        obs, info = env.reset(seed=0, options={"reset_cell": np.array([1, 1]), "goal_cell": np.array([3, 1])})
+        planner = WaypointPlanner(grid, info["goal"])
+        runs[smoothing] = drive(env, controller, planner, obs, 30, smoothing=smoothing)
+    assert runs[0.0]["steps"] == runs[0.9]["steps"] == 30
+    # the first step is the same (no earlier direction), later ones differ
+    np.testing.assert_allclose(runs[0.0]["actions"][0], runs[0.9]["actions"][0])
+    assert not np.allclose(runs[0.0]["actions"][10], runs[0.9]["actions"][10])
+    with pytest.raises(ValueError, match="smoothing"):
+        drive(env, controller, planner, obs, 3, smoothing=1.0)
+    with pytest.raises(ValueError, match="smoothing"):
+        AntMazeCollectConfig(smoothing=-0.1).validated()
+    env.close()
+
+
 def test_same_seed_same_data(controller):
     cfg = AntMazeCollectConfig(maze="UMaze", kind="diverse", transitions=120, episode_steps=60, seed=5)
     a, _, env_a = collect_antmaze_episodes(cfg, controller=controller)

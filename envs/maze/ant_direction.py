@@ -8,8 +8,12 @@ frame (the world direction rotated by minus the torso's yaw, so "ahead" means th
 heading and the policy need not learn the rotation): 29 numbers.
 Reward: torso velocity . direction (world frame) + a healthy bonus - control and contact costs, Ant-v5's
 terms with configurable weights (its defaults, 1.0 and 0.5, make standing still about as good as walking
-slowly); a new random direction every ``resample_interval`` steps; the episode ends when the ant is unhealthy
-(torso z outside (0.2, 1.0)) or at ``max_episode_steps``.
+slowly), optionally minus ``upright_weight * (1 - u)`` where ``u`` is the z component of the torso's up axis
+(1 upright, -1 on its back); a new random direction every ``resample_interval`` steps. The episode ends at
+``max_episode_steps``, when the torso's z leaves Ant-v5's healthy range, or when ``u < flip_threshold``: an
+ant on its back can never get up, and in the maze such an episode is lost, so the controller must learn
+that tipping over ends everything (Ant-v5's own height test misses it: an ant on its back rests inside
+the range, while a hop above 1.0 is no fall, so the range's top is lifted by default).
 """
 
 from __future__ import annotations
@@ -46,6 +50,12 @@ def torso_yaw(quaternion: np.ndarray) -> np.ndarray:
     """Yaw (rotation about world z) of MuJoCo quaternion(s) ``(w, x, y, z)``, shape (..., 4) -> (...)."""
     w, x, y, z = np.moveaxis(np.asarray(quaternion, dtype=np.float64), -1, 0)
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def torso_up_z(quaternion: np.ndarray) -> np.ndarray:
+    """z component of the torso's up axis for MuJoCo quaternion(s) ``(w, x, y, z)``: 1 upright, < 0 upside down."""
+    _, x, y, _ = np.moveaxis(np.asarray(quaternion, dtype=np.float64), -1, 0)
+    return 1.0 - 2.0 * (x * x + y * y)
 
 
 def to_heading_frame(direction: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -85,10 +95,19 @@ class AntDirectionEnv(gym.Wrapper):
     """Wraps ``Ant-v5`` (29-d observation): reward = velocity . commanded direction + alive - costs.
 
     The direction is drawn uniformly on the unit circle at reset and every ``resample_interval``
-    steps from the env's own seeded RNG; ``info`` carries ``xy``, ``direction`` and ``velocity``.
+    steps from the env's own seeded RNG; ``info`` carries ``xy``, ``direction``, ``velocity``,
+    ``up_z`` and ``flipped``. ``flip_threshold`` (None: off) ends the episode when the torso's up axis
+    has z below it; ``upright_weight`` scales the tilt penalty ``1 - up_z``.
     """
 
-    def __init__(self, env: gym.Env, resample_interval: int = 100) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        resample_interval: int = 100,
+        *,
+        flip_threshold: float | None = None,
+        upright_weight: float = 0.0,
+    ) -> None:
         super().__init__(env)
         if env.observation_space.shape != (ANT_OBS_DIM,):
             raise ValueError(
@@ -97,7 +116,15 @@ class AntDirectionEnv(gym.Wrapper):
             )
         if resample_interval < 1:
             raise ValueError(f"resample_interval must be >= 1, got {resample_interval}")
+        if flip_threshold is not None and not -1.0 <= flip_threshold < 1.0:
+            raise ValueError(
+                f"flip_threshold must be in [-1, 1) (z of the torso's up axis), got {flip_threshold}"
+            )
+        if not (np.isfinite(upright_weight) and upright_weight >= 0):
+            raise ValueError(f"upright_weight must be a finite number >= 0, got {upright_weight}")
         self.resample_interval = int(resample_interval)
+        self.flip_threshold = None if flip_threshold is None else float(flip_threshold)
+        self.upright_weight = float(upright_weight)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(CONTROLLER_OBS_DIM,), dtype=np.float64)
         self.direction = np.array([1.0, 0.0])
         self._steps = 0
@@ -119,13 +146,24 @@ class AntDirectionEnv(gym.Wrapper):
         """Step the ant; the reward replaces Ant-v5's forward term with the commanded-direction term."""
         obs, _, terminated, truncated, info = self.env.step(action)
         velocity = np.array([info["x_velocity"], info["y_velocity"]])
+        up_z = float(torso_up_z(obs[3:7]))
+        flipped = self.flip_threshold is not None and up_z < self.flip_threshold
         reward = (
             float(velocity @ self.direction)
-            + info["reward_survive"]
+            + (0.0 if flipped else info["reward_survive"])
             + info["reward_ctrl"]
             + info["reward_contact"]
+            - self.upright_weight * (1.0 - up_z)
         )
-        info = {**info, "xy": obs[:2].copy(), "direction": self.direction.copy(), "velocity": velocity}
+        terminated = bool(terminated or flipped)
+        info = {
+            **info,
+            "xy": obs[:2].copy(),
+            "direction": self.direction.copy(),
+            "velocity": velocity,
+            "up_z": up_z,
+            "flipped": flipped,
+        }
         self._steps += 1
         if self._steps % self.resample_interval == 0:
             self.direction = self._sample_direction()
@@ -139,19 +177,30 @@ def make_ant_direction_env(
     max_episode_steps: int = 500,
     ctrl_cost_weight: float = 0.5,
     healthy_reward: float = 1.0,
+    flip_threshold: float | None = None,
+    upright_weight: float = 0.0,
+    healthy_z_max: float | None = 1.0,
     render_mode: str | None = None,
 ) -> gym.Env:
     """``Ant-v5`` with AntMaze's observation layout, wrapped by :class:`AntDirectionEnv` and a time limit.
 
-    ``ctrl_cost_weight`` and ``healthy_reward`` only shape the reward (with Ant-v5's defaults, 0.5 and 1.0,
-    standing still earns about as much as walking slowly, and SAC sits there); the physics stay AntMaze's.
+    ``ctrl_cost_weight``, ``healthy_reward`` and ``upright_weight`` only shape the reward (with Ant-v5's
+    defaults, 0.5 and 1.0, standing still earns about as much as walking slowly, and SAC sits there);
+    ``flip_threshold`` and ``healthy_z_max`` (Ant-v5's default 1.0; None: hops never end an episode)
+    set when an episode ends. The physics stay AntMaze's.
     """
+    healthy_z_max = float("inf") if healthy_z_max is None else float(healthy_z_max)
+    if not healthy_z_max > 0.2:
+        raise ValueError(f"healthy_z_max must exceed Ant-v5's lower bound 0.2, got {healthy_z_max}")
     ant = gym.make(
         "Ant-v5",
         max_episode_steps=max_episode_steps,
         render_mode=render_mode,
         ctrl_cost_weight=ctrl_cost_weight,
         healthy_reward=healthy_reward,
+        healthy_z_range=(0.2, float(healthy_z_max)),
         **ANT_KWARGS,
     )
-    return AntDirectionEnv(ant, resample_interval=resample_interval)
+    return AntDirectionEnv(
+        ant, resample_interval=resample_interval, flip_threshold=flip_threshold, upright_weight=upright_weight
+    )
