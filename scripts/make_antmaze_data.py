@@ -35,6 +35,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--transitions", type=int, default=1_000_000)
     p.add_argument("--episode-steps", type=int, default=1000)
     p.add_argument("--noise", type=float, default=0.2, help="std of the Gaussian action noise")
+    p.add_argument(
+        "--smoothing", type=float, default=0.0, help="share of the last commanded direction kept each step"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--controller", type=Path, default=DEFAULT_CONTROLLER_PATH)
     p.add_argument("--out-dir", type=Path, default=Path("results/antmaze"))
@@ -54,6 +57,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 transitions=args.transitions,
                 episode_steps=args.episode_steps,
                 noise=args.noise,
+                smoothing=args.smoothing,
                 seed=args.seed,
                 controller=str(args.controller),
             )

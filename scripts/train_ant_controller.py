@@ -37,7 +37,12 @@ from sb3_icvf.data.io import write_json
 REWARD_DEFAULTS = {"ctrl_cost_weight": 0.5, "healthy_reward": 1.0}
 #: Episode-end and tilt settings: stored transitions cannot be rewritten for others (a terminal that is
 #: no longer one has no true successor), so a run resumed with different values is refused.
-FIXED_SETTINGS = {"flip_threshold": None, "upright_weight": 0.0, "healthy_z_max": 1.0}
+FIXED_SETTINGS = {
+    "flip_threshold": None,
+    "upright_weight": 0.0,
+    "max_speed_reward": None,
+    "healthy_z_max": 1.0,
+}
 CONFIGS: dict[str, dict[str, Any]] = {
     "full": {
         "total_timesteps": 400_000,
@@ -56,6 +61,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
         "healthy_reward": 0.1,
         "flip_threshold": 0.3,
         "upright_weight": 0.0,
+        "max_speed_reward": None,
         "healthy_z_max": None,
         "checkpoint_every": 25_000,
     },
@@ -76,6 +82,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
         "healthy_reward": 1.0,
         "flip_threshold": 0.3,
         "upright_weight": 0.0,
+        "max_speed_reward": None,
         "healthy_z_max": None,
         "checkpoint_every": 150,
     },
@@ -223,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             healthy_reward=cfg["healthy_reward"],
             flip_threshold=cfg["flip_threshold"],
             upright_weight=cfg["upright_weight"],
+            max_speed_reward=cfg["max_speed_reward"],
             healthy_z_max=cfg["healthy_z_max"],
         )
     )

@@ -79,6 +79,24 @@ def test_flip_ends_the_episode_and_tilt_is_penalised():
     assert not plain.step(action)[2]
 
 
+def test_speed_reward_cap():
+    capped = make_ant_direction_env(max_episode_steps=50, max_speed_reward=0.01)
+    capped.reset(seed=3)
+    capped.action_space.seed(3)
+    seen_capped = False
+    for _ in range(20):
+        _, reward, terminated, _, info = capped.step(capped.action_space.sample())
+        progress = info["velocity"] @ info["direction"]
+        seen_capped |= progress > 0.01
+        rest = info["reward_survive"] + info["reward_ctrl"] + info["reward_contact"]
+        assert reward == pytest.approx(min(progress, 0.01) + rest)
+        if terminated:
+            break
+    assert seen_capped
+    with pytest.raises(ValueError, match="max_speed_reward"):
+        make_ant_direction_env(max_speed_reward=0.0)
+
+
 def test_direction_env_rejects_other_ants():
     import gymnasium as gym
 

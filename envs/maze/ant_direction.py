@@ -8,7 +8,7 @@ frame (the world direction rotated by minus the torso's yaw, so "ahead" means th
 heading and the policy need not learn the rotation): 29 numbers.
 Reward: torso velocity . direction (world frame) + a healthy bonus - control and contact costs, Ant-v5's
 terms with configurable weights (its defaults, 1.0 and 0.5, make standing still about as good as walking
-slowly), optionally minus ``upright_weight * (1 - u)`` where ``u`` is the z component of the torso's up axis
+slowly), the velocity term optionally capped at ``max_speed_reward``, optionally minus ``upright_weight * (1 - u)`` where ``u`` is the z component of the torso's up axis
 (1 upright, -1 on its back); a new random direction every ``resample_interval`` steps. The episode ends at
 ``max_episode_steps``, when the torso's z leaves Ant-v5's healthy range, or when ``u < flip_threshold``: an
 ant on its back can never get up, and in the maze such an episode is lost, so the controller must learn
@@ -97,7 +97,8 @@ class AntDirectionEnv(gym.Wrapper):
     The direction is drawn uniformly on the unit circle at reset and every ``resample_interval``
     steps from the env's own seeded RNG; ``info`` carries ``xy``, ``direction``, ``velocity``,
     ``up_z`` and ``flipped``. ``flip_threshold`` (None: off) ends the episode when the torso's up axis
-    has z below it; ``upright_weight`` scales the tilt penalty ``1 - up_z``.
+    has z below it; ``upright_weight`` scales the tilt penalty ``1 - up_z``; ``max_speed_reward`` (None:
+    off) caps the velocity term, so running faster than that earns nothing and risky gaits don't pay.
     """
 
     def __init__(
@@ -107,6 +108,7 @@ class AntDirectionEnv(gym.Wrapper):
         *,
         flip_threshold: float | None = None,
         upright_weight: float = 0.0,
+        max_speed_reward: float | None = None,
     ) -> None:
         super().__init__(env)
         if env.observation_space.shape != (ANT_OBS_DIM,):
@@ -120,11 +122,14 @@ class AntDirectionEnv(gym.Wrapper):
             raise ValueError(
                 f"flip_threshold must be in [-1, 1) (z of the torso's up axis), got {flip_threshold}"
             )
+        if max_speed_reward is not None and not (np.isfinite(max_speed_reward) and max_speed_reward > 0):
+            raise ValueError(f"max_speed_reward must be a positive speed or None, got {max_speed_reward}")
         if not (np.isfinite(upright_weight) and upright_weight >= 0):
             raise ValueError(f"upright_weight must be a finite number >= 0, got {upright_weight}")
         self.resample_interval = int(resample_interval)
         self.flip_threshold = None if flip_threshold is None else float(flip_threshold)
         self.upright_weight = float(upright_weight)
+        self.max_speed_reward = None if max_speed_reward is None else float(max_speed_reward)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(CONTROLLER_OBS_DIM,), dtype=np.float64)
         self.direction = np.array([1.0, 0.0])
         self._steps = 0
@@ -148,8 +153,11 @@ class AntDirectionEnv(gym.Wrapper):
         velocity = np.array([info["x_velocity"], info["y_velocity"]])
         up_z = float(torso_up_z(obs[3:7]))
         flipped = self.flip_threshold is not None and up_z < self.flip_threshold
+        progress = float(velocity @ self.direction)
+        if self.max_speed_reward is not None:
+            progress = min(progress, self.max_speed_reward)
         reward = (
-            float(velocity @ self.direction)
+            progress
             + (0.0 if flipped else info["reward_survive"])
             + info["reward_ctrl"]
             + info["reward_contact"]
@@ -179,6 +187,7 @@ def make_ant_direction_env(
     healthy_reward: float = 1.0,
     flip_threshold: float | None = None,
     upright_weight: float = 0.0,
+    max_speed_reward: float | None = None,
     healthy_z_max: float | None = 1.0,
     render_mode: str | None = None,
 ) -> gym.Env:
@@ -202,5 +211,9 @@ def make_ant_direction_env(
         **ANT_KWARGS,
     )
     return AntDirectionEnv(
-        ant, resample_interval=resample_interval, flip_threshold=flip_threshold, upright_weight=upright_weight
+        ant,
+        resample_interval=resample_interval,
+        flip_threshold=flip_threshold,
+        upright_weight=upright_weight,
+        max_speed_reward=max_speed_reward,
     )
