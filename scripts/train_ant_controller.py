@@ -29,7 +29,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 
-from envs.maze.ant_direction import make_ant_direction_env, to_heading_frame, torso_yaw
+from envs.maze.ant_direction import make_ant_direction_env, to_heading_frame, torso_up_z, torso_yaw
 from sb3_icvf.ant_controller import OBSERVATION_LAYOUT, export_actor
 from sb3_icvf.data.io import write_json
 
@@ -126,6 +126,49 @@ def relabel_heading_frame(buffer: Any) -> int:
     return n
 
 
+def relabel_episode_ends(buffer: Any, old: dict[str, Any], new: dict[str, Any]) -> int:
+    """Rewrite stored transitions for new flip-termination / tilt settings where that is exact, from the
+    torso quaternion each stored next observation holds: a stricter ``flip_threshold`` marks the newly
+    flipped transitions terminal (and takes back their healthy bonus); a new ``upright_weight`` changes the
+    tilt penalty. A looser threshold, a changed ``max_speed_reward`` or a lower ``healthy_z_max`` cannot be
+    undone from the buffer and raise ValueError; a raised ``healthy_z_max`` keeps the stored hop
+    terminals (a conservative bias, printed). Returns how many rewards or flags changed."""
+    lo_old = -np.inf if old["flip_threshold"] is None else old["flip_threshold"]
+    lo_new = -np.inf if new["flip_threshold"] is None else new["flip_threshold"]
+    problems = []
+    if lo_new < lo_old:
+        problems.append(f"flip_threshold {old['flip_threshold']} -> {new['flip_threshold']} (looser)")
+    if old["max_speed_reward"] != new["max_speed_reward"]:
+        problems.append(f"max_speed_reward {old['max_speed_reward']} -> {new['max_speed_reward']}")
+    z_old = np.inf if old["healthy_z_max"] is None else old["healthy_z_max"]
+    z_new = np.inf if new["healthy_z_max"] is None else new["healthy_z_max"]
+    if z_new < z_old:
+        problems.append(f"healthy_z_max {old['healthy_z_max']} -> {new['healthy_z_max']} (lower)")
+    if problems:
+        raise ValueError("the stored transitions cannot be rewritten exactly for " + "; ".join(problems))
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    nxt = buffer.next_observations[:n]
+    up_z = torso_up_z(nxt[..., 1:5])  # the controller's observation holds qpos[2:]: z, then the quaternion
+    changed = np.zeros(up_z.shape, dtype=bool)
+    if new["upright_weight"] != old["upright_weight"]:
+        buffer.rewards[:n] -= (new["upright_weight"] - old["upright_weight"]) * (1.0 - up_z)
+        changed |= True
+    if lo_new > lo_old:
+        alive = buffer.dones[:n] * (1.0 - buffer.timeouts[:n]) == 0
+        flips = alive & (up_z < lo_new)
+        buffer.rewards[:n][flips] -= new["healthy_reward"]
+        buffer.dones[:n][flips] = 1.0
+        buffer.timeouts[:n][flips] = 0.0
+        changed |= flips
+        print(f"marked {int(flips.sum())} stored transitions into flipped states terminal", flush=True)
+    if z_new > z_old:
+        print(
+            f"healthy_z_max {old['healthy_z_max']} -> {new['healthy_z_max']}: stored hop terminals are kept",
+            flush=True,
+        )
+    return int(changed.sum())
+
+
 class AtomicCheckpoint(BaseCallback):
     """Every ``every`` steps: model + replay buffer to ``ckpt_dir`` (atomic), actor to ``export_path``."""
 
@@ -173,6 +216,7 @@ class AtomicCheckpoint(BaseCallback):
             "ctrl_cost_weight": self.info["ctrl_cost_weight"],
             "healthy_reward": self.info["healthy_reward"],
             **{k: self.info[k] for k in FIXED_SETTINGS},
+            "init_from": self.info.get("init_from"),
             "observation_layout": OBSERVATION_LAYOUT,
             "num_timesteps": steps,
             "steps_per_s_this_run": rate,
@@ -189,6 +233,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("results/ant"))
     p.add_argument(
         "--resume", action="store_true", help="continue from OUT/ckpt/model.zip and its replay buffer"
+    )
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="start from another run's checkpoint dir (model.zip + replay_buffer.pkl), its buffer rewritten "
+        "for this config; steps count on from that run's",
     )
     p.add_argument("--total-timesteps", type=int, default=None, help="override the config's total")
     p.add_argument("--seed", type=int, default=0)
@@ -248,32 +299,47 @@ def main(argv: list[str] | None = None) -> int:
         **{k: cfg[k] for k in FIXED_SETTINGS},
     }
 
-    if args.resume:
-        if not (ckpt_dir / "model.zip").is_file():
-            p.error(f"--resume: no checkpoint at {ckpt_dir / 'model.zip'}")
-        model = SAC.load(ckpt_dir / "model.zip", env=env, device="cpu")
-        if (ckpt_dir / "replay_buffer.pkl").is_file():
-            model.load_replay_buffer(ckpt_dir / "replay_buffer.pkl")
-            state_path = ckpt_dir / "state.json"
+    if args.resume and args.init_from is not None:
+        p.error("--resume continues OUT's own run; --init-from starts OUT from another run: give one")
+    source_dir = ckpt_dir if args.resume else args.init_from
+    if source_dir is not None:
+        flag = "--resume" if args.resume else "--init-from"
+        if not (source_dir / "model.zip").is_file():
+            p.error(f"{flag}: no checkpoint at {source_dir / 'model.zip'}")
+        if args.init_from is not None and not (source_dir / "replay_buffer.pkl").is_file():
+            p.error(f"--init-from: no replay buffer at {source_dir / 'replay_buffer.pkl'}")
+        model = SAC.load(source_dir / "model.zip", env=env, device="cpu")
+        if (source_dir / "replay_buffer.pkl").is_file():
+            model.load_replay_buffer(source_dir / "replay_buffer.pkl")
+            state_path = source_dir / "state.json"
             saved = json.loads(state_path.read_text()) if state_path.is_file() else {}
-            changed = {
-                k: (saved.get(k, default), cfg[k])
-                for k, default in FIXED_SETTINGS.items()
-                if saved.get(k, default) != cfg[k]
-            }
-            if changed:
-                p.error(
-                    f"--resume: the checkpoint was trained with other episode-end / tilt settings "
-                    f"(recorded -> configured: {changed}); start a new run in another --out"
-                )
+            old_ends = {k: saved.get(k, default) for k, default in FIXED_SETTINGS.items()}
             old = {k: saved.get(k, default) for k, default in REWARD_DEFAULTS.items()}
+            try:  # the stored rewards still pay the old healthy bonus: take that back from new flips
+                relabel_episode_ends(
+                    model.replay_buffer,
+                    old_ends,
+                    {**{k: cfg[k] for k in FIXED_SETTINGS}, "healthy_reward": old["healthy_reward"]},
+                )
+            except ValueError as exc:
+                p.error(f"{flag}: {exc}; start a new run in another --out")
             relabel_rewards(model.replay_buffer, old, {k: cfg[k] for k in REWARD_DEFAULTS})
             if (
                 saved.get("observation_layout", "antmaze29-minus-xy+world-unit-direction")
                 != OBSERVATION_LAYOUT
             ):
                 relabel_heading_frame(model.replay_buffer)
-        print(f"resumed at {model.num_timesteps} steps", flush=True)
+            info["init_from"] = (
+                saved.get("init_from")
+                if args.resume
+                else {
+                    "dir": str(source_dir),
+                    "num_timesteps": int(model.num_timesteps),
+                    **old_ends,
+                    **old,
+                }
+            )
+        print(f"{'resumed' if args.resume else 'initialised'} at {model.num_timesteps} steps", flush=True)
     else:
         model = SAC(
             "MlpPolicy",
@@ -300,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
         keep_dir=args.out / "actors" if args.keep_actors else None,
     )
     if remaining > 0:
-        model.learn(remaining, callback=callback, log_interval=20, reset_num_timesteps=not args.resume)
+        model.learn(remaining, callback=callback, log_interval=20, reset_num_timesteps=source_dir is None)
     if callback.last_saved != model.num_timesteps:
         callback.init_callback(model)
         callback.save()

@@ -167,7 +167,7 @@ def test_resume_with_other_episode_end_settings_is_refused(trained, capsys):
         train_ant_controller.main(
             ["--config", "smoke", "--out", str(out), "--resume", "--set", "flip_threshold=0.0"]
         )
-    assert "other episode-end / tilt settings" in capsys.readouterr().err
+    assert "cannot be rewritten exactly for flip_threshold 0.3 -> 0.0 (looser)" in capsys.readouterr().err
 
 
 def test_set_overrides_are_checked(tmp_path, capsys):
@@ -258,3 +258,91 @@ def test_relabel_rewards_matches_the_env_reward():
     assert train_ant_controller.relabel_rewards(buffer, old, new) == 6
     np.testing.assert_allclose(buffer.rewards[:5, 0], rewards[0.1], rtol=1e-5, atol=1e-5)
     assert buffer.rewards[5, 0] == pytest.approx(-3.0 + 0.4 * 8 * 0.25)
+
+
+def test_relabel_episode_ends_matches_the_new_env():
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    settings = {
+        "old": {
+            "flip_threshold": None,
+            "upright_weight": 0.0,
+            "max_speed_reward": None,
+            "healthy_z_max": 1.0,
+        },
+        "new": {
+            "flip_threshold": 0.3,
+            "upright_weight": 0.5,
+            "max_speed_reward": None,
+            "healthy_z_max": None,
+        },
+    }
+    envs = {k: make_ant_direction_env(max_episode_steps=50, **v) for k, v in settings.items()}
+    buffer = ReplayBuffer(16, envs["old"].observation_space, envs["old"].action_space, device="cpu")
+    expected = {"rewards": [], "dones": []}
+    for env in envs.values():
+        env.reset(seed=0)
+        env.action_space.seed(0)
+    rolled = None
+    for t in range(6):
+        action = envs["old"].action_space.sample()
+        if t == 3:  # put both ants on their backs
+            for env in envs.values():
+                ant = env.unwrapped
+                if rolled is None:
+                    rolled = ant.data.qpos.copy(), ant.data.qvel.copy()
+                    rolled[0][3:7] = [0.0, 1.0, 0.0, 0.0]
+                    rolled[0][2] = 0.5
+                ant.set_state(*rolled)
+        outs = {k: env.step(action) for k, env in envs.items()}
+        nxt, r, term, _, info = outs["old"]
+        buffer.add(np.zeros_like(nxt), nxt, action, np.array([r]), np.array([term]), [info])
+        expected["rewards"].append(outs["new"][1])
+        expected["dones"].append(outs["new"][2])
+    assert not any(expected["dones"][:3]) and expected["dones"][3]  # the new env ends it on the roll
+    changed = train_ant_controller.relabel_episode_ends(
+        buffer, settings["old"], {**settings["new"], "healthy_reward": 1.0}
+    )
+    assert changed == 6
+    np.testing.assert_allclose(buffer.rewards[:6, 0], expected["rewards"], rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(buffer.dones[:6, 0].astype(bool), expected["dones"])
+    for bad, match in (
+        ({**settings["new"], "flip_threshold": 0.0}, "looser"),
+        ({**settings["new"], "max_speed_reward": 1.0}, "max_speed_reward"),
+        ({**settings["new"], "healthy_z_max": 0.9}, "lower"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            train_ant_controller.relabel_episode_ends(buffer, settings["new"], {**bad, "healthy_reward": 1.0})
+
+
+def test_init_from_another_run(trained, tmp_path, capsys):
+    out, _ = trained
+    target = tmp_path / "warm"
+    assert (
+        train_ant_controller.main(
+            [
+                "--config",
+                "smoke",
+                "--out",
+                str(target),
+                "--init-from",
+                str(out / "ckpt"),
+                "--total-timesteps",
+                "500",
+            ]
+        )
+        == 0
+    )
+    state = json.loads((target / "ckpt" / "state.json").read_text())
+    assert state["num_timesteps"] == 500 and state["init_from"]["num_timesteps"] == 400
+    assert AntController.load(target / "ant_controller.pt").info["init_from"]["dir"] == str(out / "ckpt")
+    with pytest.raises(SystemExit):
+        train_ant_controller.main(
+            ["--config", "smoke", "--out", str(target), "--init-from", str(tmp_path / "none")]
+        )
+    assert "no checkpoint" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        train_ant_controller.main(
+            ["--config", "smoke", "--out", str(target), "--resume", "--init-from", str(out / "ckpt")]
+        )
+    assert "give one" in capsys.readouterr().err
