@@ -1,6 +1,6 @@
 """Train the AntMaze locomotion controller: SB3 SAC on the ant rewarded for moving in a commanded direction.
 
-    python scripts/train_ant_controller.py --config full            # ~400k steps, results/ant/
+    python scripts/train_ant_controller.py --config full --keep-actors   # 525k steps, results/ant/
     python scripts/train_ant_controller.py --config full --resume   # continue from results/ant/ckpt/
     python scripts/train_ant_controller.py --config smoke --out /tmp/ant  # a few hundred steps
 
@@ -10,7 +10,12 @@ to ``OUT/ckpt/`` (temporary file, then rename), and the deterministic actor is e
 ``envs/maze/assets/`` to ship it). ``--resume`` reloads both and trains to the configured total; when
 the config's reward weights or the controller's observation layout differ from those recorded in
 ``OUT/ckpt/state.json``, the stored transitions are first rewritten exactly for the new ones
-(:func:`relabel_rewards`, :func:`relabel_heading_frame`), so a run can change them midway.
+(:func:`relabel_rewards`, :func:`relabel_heading_frame`, :func:`relabel_episode_ends`), so a run can
+change them midway; ``--init-from DIR`` does the same to start from another run's checkpoint.
+
+The shipped actor is the 525k-step checkpoint of ``--config full`` (seed 0; trained to 400k, then
+``--resume --total-timesteps 800000``, and chosen among the kept actors by U-maze goal success). It ran at
+101 steps/s (first 400k) and 85 steps/s (the rest) with two runs side by side on 2 cores: 91 minutes.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ FIXED_SETTINGS = {
 }
 CONFIGS: dict[str, dict[str, Any]] = {
     "full": {
-        "total_timesteps": 400_000,
+        "total_timesteps": 525_000,
         "learning_starts": 10_000,
         "buffer_size": 400_000,
         "batch_size": 256,
