@@ -2,8 +2,8 @@
 
 D4RL's antmaze recipe on gymnasium-robotics' ``AntMaze_{maze}-v5`` (29-d flat observation, x, y first):
 
-- ``play``: each episode starts at a hand-picked cell and is commanded to a hand-picked goal cell
-  (:data:`PLAY_TASKS`); on arrival the ant is sent to another of the maze's hand-picked goals.
+- ``play``: each episode starts at D4RL's hand-picked start cell and is commanded to one of its hand-picked
+  goal cells (:data:`PLAY_TASKS`); on arrival the ant is sent to another of those cells (start included).
 - ``diverse``: random start cell, random goal cells (a new one on each arrival).
 
 Each step the direction is the unit vector from the ant's (x, y) to :class:`envs.maze.WaypointPlanner`'s
@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from envs.maze.ant_direction import torso_up_z
 from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
 from sb3_icvf.collect import _choose, check_output, write_episodes
 from sb3_icvf.data import OfflineDataset
@@ -120,8 +121,6 @@ def ant_is_healthy(env: Any) -> bool:
     """Whether the ant of an AntMaze env is not upside down (its torso's up axis points up) and its state
     is finite. Ant-v5's height range is not used: a hop above it is no fall, and an ant on its back rests
     inside it."""
-    from envs.maze.ant_direction import torso_up_z
-
     ant = env.unwrapped.ant_env
     qpos = ant.data.qpos
     return bool(np.isfinite(qpos).all() and np.isfinite(ant.data.qvel).all()) and torso_up_z(qpos[3:7]) > 0.0

@@ -40,6 +40,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = p.parse_args(argv)
     if args.episodes <= 0:
         p.error(f"--episodes must be positive, got {args.episodes}")
+    if not 0.0 <= args.smoothing < 1.0:
+        p.error(f"--smoothing must be in [0, 1), got {args.smoothing}")
     if args.budget is not None and args.budget <= 0:
         p.error(f"--budget must be positive, got {args.budget}")
     unknown = [m for m in args.mazes if m.lower() not in {e.lower() for e in EVAL_MAZES}]

@@ -40,14 +40,19 @@ from sb3_icvf.data.io import write_json
 
 #: Ant-v5's reward weights, assumed for checkpoints that do not record theirs.
 REWARD_DEFAULTS = {"ctrl_cost_weight": 0.5, "healthy_reward": 1.0}
-#: Episode-end and tilt settings: stored transitions cannot be rewritten for others (a terminal that is
-#: no longer one has no true successor), so a run resumed with different values is refused.
+#: Episode-end, tilt and speed-cap settings, with the values assumed for checkpoints that do not record
+#: theirs: a resumed or warm-started run rewrites its buffer for new ones only where that is exact
+#: (:func:`relabel_episode_ends`) and is refused otherwise.
 FIXED_SETTINGS = {
     "flip_threshold": None,
     "upright_weight": 0.0,
     "max_speed_reward": None,
     "healthy_z_max": 1.0,
 }
+#: The settings that may be None (off).
+NULLABLE = ("flip_threshold", "max_speed_reward", "healthy_z_max")
+#: The config entries that build the training env (:func:`make_ant_direction_env`'s keywords).
+ENV_KEYS = ("resample_interval", "max_episode_steps", *REWARD_DEFAULTS, *FIXED_SETTINGS)
 CONFIGS: dict[str, dict[str, Any]] = {
     "full": {
         "total_timesteps": 525_000,
@@ -105,6 +110,11 @@ def _replace_into(save: Any, path: Path, suffix: str) -> None:
             tmp.unlink()
 
 
+def _stored(buffer: Any) -> int:
+    """How many transitions an SB3 replay buffer holds."""
+    return buffer.buffer_size if buffer.full else buffer.pos
+
+
 def relabel_rewards(buffer: Any, old: dict[str, float], new: dict[str, float]) -> int:
     """Rewrite stored rewards for new ``ctrl_cost_weight`` / ``healthy_reward`` values, exactly: the control
     cost is ``weight * sum(a^2)`` of the stored action (SB3 keeps it scaled to [-1, 1], the Ant's own box)
@@ -113,7 +123,7 @@ def relabel_rewards(buffer: Any, old: dict[str, float], new: dict[str, float]) -
     d_healthy = new["healthy_reward"] - old["healthy_reward"]
     if d_ctrl == 0 and d_healthy == 0:
         return 0
-    n = buffer.buffer_size if buffer.full else buffer.pos
+    n = _stored(buffer)
     alive = 1.0 - buffer.dones[:n] * (1.0 - buffer.timeouts[:n])
     buffer.rewards[:n] += d_ctrl * np.square(buffer.actions[:n]).sum(axis=-1) + d_healthy * alive
     print(f"relabelled {n} stored rewards: {old} -> {new}", flush=True)
@@ -123,7 +133,7 @@ def relabel_rewards(buffer: Any, old: dict[str, float], new: dict[str, float]) -
 def relabel_heading_frame(buffer: Any) -> int:
     """Turn the world-frame directions of a buffer written before the controller saw heading-frame
     directions into heading-frame ones (exact: each stored observation holds the torso quaternion)."""
-    n = buffer.buffer_size if buffer.full else buffer.pos
+    n = _stored(buffer)
     for arr in (buffer.observations, buffer.next_observations):
         obs = arr[:n]
         arr[:n, ..., 27:29] = to_heading_frame(obs[..., 27:29], torso_yaw(obs[..., 1:5]))
@@ -151,7 +161,7 @@ def relabel_episode_ends(buffer: Any, old: dict[str, Any], new: dict[str, Any]) 
         problems.append(f"healthy_z_max {old['healthy_z_max']} -> {new['healthy_z_max']} (lower)")
     if problems:
         raise ValueError("the stored transitions cannot be rewritten exactly for " + "; ".join(problems))
-    n = buffer.buffer_size if buffer.full else buffer.pos
+    n = _stored(buffer)
     nxt = buffer.next_observations[:n]
     up_z = torso_up_z(nxt[..., 1:5])  # the controller's observation holds qpos[2:]: z, then the quaternion
     changed = np.zeros(up_z.shape, dtype=bool)
@@ -268,40 +278,31 @@ def main(argv: list[str] | None = None) -> int:
         key, sep, value = item.partition("=")
         if not sep or key not in cfg or key == "net_arch":
             p.error(f"--set {item!r}: expected KEY=VALUE with KEY one of {sorted(set(cfg) - {'net_arch'})}")
+        if value.lower() == "none":
+            if key not in NULLABLE:
+                p.error(f"--set {item!r}: only {', '.join(NULLABLE)} can be none")
+            cfg[key] = None
+            continue
+        whole = isinstance(CONFIGS[args.config][key], int)
         try:
-            cfg[key] = None if value.lower() == "none" else type(cfg[key] or 0.0)(float(value))
+            cfg[key] = int(value) if whole else float(value)
         except ValueError:
-            p.error(f"--set {item!r}: {value!r} is not a number")
+            p.error(f"--set {item!r}: {value!r} is not a {'whole ' if whole else ''}number")
     if args.total_timesteps is not None:
         if args.total_timesteps <= 0:
             p.error(f"--total-timesteps must be positive, got {args.total_timesteps}")
         cfg["total_timesteps"] = args.total_timesteps
     th.set_num_threads(args.threads)
     ckpt_dir, export_path = args.out / "ckpt", args.out / "ant_controller.pt"
-    env = Monitor(
-        make_ant_direction_env(
-            resample_interval=cfg["resample_interval"],
-            max_episode_steps=cfg["max_episode_steps"],
-            ctrl_cost_weight=cfg["ctrl_cost_weight"],
-            healthy_reward=cfg["healthy_reward"],
-            flip_threshold=cfg["flip_threshold"],
-            upright_weight=cfg["upright_weight"],
-            max_speed_reward=cfg["max_speed_reward"],
-            healthy_z_max=cfg["healthy_z_max"],
-        )
-    )
+    env = Monitor(make_ant_direction_env(**{k: cfg[k] for k in ENV_KEYS}))
     env.reset(seed=args.seed)
     info = {
         "config": args.config,
         "seed": args.seed,
         "algo": "SAC",
         "env": "Ant-v5 (AntDirectionEnv)",
-        "resample_interval": cfg["resample_interval"],
-        "max_episode_steps": cfg["max_episode_steps"],
         "net_arch": cfg["net_arch"],
-        "ctrl_cost_weight": cfg["ctrl_cost_weight"],
-        "healthy_reward": cfg["healthy_reward"],
-        **{k: cfg[k] for k in FIXED_SETTINGS},
+        **{k: cfg[k] for k in ENV_KEYS},
     }
 
     if args.resume and args.init_from is not None:

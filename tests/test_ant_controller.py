@@ -171,7 +171,12 @@ def test_resume_with_other_episode_end_settings_is_refused(trained, capsys):
 
 
 def test_set_overrides_are_checked(tmp_path, capsys):
-    for bad, message in (("nokey=1", "expected KEY=VALUE"), ("upright_weight=abc", "not a number")):
+    for bad, message in (
+        ("nokey=1", "expected KEY=VALUE"),
+        ("upright_weight=abc", "not a number"),
+        ("checkpoint_every=1.5", "not a whole number"),
+        ("total_timesteps=none", "can be none"),
+    ):
         with pytest.raises(SystemExit):
             train_ant_controller.main(["--config", "smoke", "--out", str(tmp_path), "--set", bad])
         assert message in capsys.readouterr().err

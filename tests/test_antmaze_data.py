@@ -206,6 +206,9 @@ def test_scripts_smoke(tmp_path, minari_root, controller_path, capsys):
     with pytest.raises(SystemExit):
         eval_ant_controller.main(["--controller", str(controller_path), "--mazes", "giant"])
     assert "unknown mazes ['giant']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        eval_ant_controller.main(["--controller", str(controller_path), "--smoothing", "1.0"])
+    assert "--smoothing must be in [0, 1)" in capsys.readouterr().err
 
     res = make_antmaze_data.main(
         [
