@@ -82,6 +82,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
         render_size=args.render_size,
         noise_std=args.noise_std,
         pause_prob=args.pause_prob,
+        state_layout=args.state_layout,
     )
     summary = collect_sweep(cfg, args.out, args.format, overwrite=args.overwrite, progress=not args.no_progress)
     print(json.dumps(summary))
@@ -194,6 +195,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--render-size", type=int, default=64, help="frame size of Pixels observations")
     s.add_argument("--noise-std", type=float, default=0.3, help="action noise of the noisy policy")
     s.add_argument("--pause-prob", type=float, default=0.1, help="pause probability of the noisy policy")
+    s.add_argument(
+        "--state-layout",
+        default="native",
+        help="State vectors: native (16 floats for the sticks, 17 for the Gripper) or shared (17 for every "
+        "body, a stick's finger opening 1.0); ignored with --obs Pixels",
+    )
     s.add_argument("--overwrite", action="store_true", help="replace an existing output")
     s.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     s.set_defaults(func=cmd_collect)

@@ -7,8 +7,8 @@ and :class:`~sb3_icvf.data.OfflineDataset` reads the full transitions. Episode `
 Output: with ``fmt="npz"`` ``out`` is the file written (compressed, :meth:`OfflineDataset.save_npz`); with
 ``fmt="minari"`` ``out`` is the Minari dataset id (e.g. ``sweep/shortstick-state-expert-v0``), written under
 ``MINARI_DATASETS_PATH`` (Minari's default ``~/.minari/datasets`` when unset) and read back by that id.
-Collection metadata (env id, embodiment, policy, seed, ...) lands in the npz's metadata and in the Minari
-dataset's metadata (restored into ``dataset.metadata`` by both readers).
+Collection metadata (env id, embodiment, policy, seed, State layout, ...) lands in the npz's metadata and in
+the Minari dataset's metadata (restored into ``dataset.metadata`` by both readers).
 """
 
 from __future__ import annotations
@@ -50,10 +50,12 @@ class SweepCollectConfig:
     render_size: int = 64
     noise_std: float = 0.3
     pause_prob: float = 0.1
+    #: State vectors: "native" (16 floats for the sticks, 17 for the Gripper) or "shared" (17 for every body).
+    state_layout: str = "native"
 
     def validated(self) -> SweepCollectConfig:
         """A copy with canonical names; ValueError on unknown names or non-positive counts."""
-        from envs.sweep import EMBODIMENT_NAMES, OBS_TYPES, VARIANTS, VIEW_MODES
+        from envs.sweep import EMBODIMENT_NAMES, OBS_TYPES, STATE_LAYOUTS, VARIANTS, VIEW_MODES
 
         if isinstance(self.episodes, bool) or int(self.episodes) != self.episodes or self.episodes <= 0:
             raise ValueError(f"episodes must be a positive int, got {self.episodes!r}")
@@ -74,6 +76,7 @@ class SweepCollectConfig:
             render_size=int(self.render_size),
             noise_std=float(self.noise_std),
             pause_prob=float(self.pause_prob),
+            state_layout=_choose(self.state_layout, STATE_LAYOUTS, "state layout"),
         )
 
     @property
@@ -97,7 +100,7 @@ def make_policy(name: str, env: Any, seed: int, noise_std: float = 0.3, pause_pr
 
 
 def make_sweep_env(cfg: SweepCollectConfig) -> Any:
-    """The registered env of ``cfg`` (Pixels at ``cfg.render_size``)."""
+    """The registered env of ``cfg`` (Pixels at ``cfg.render_size``, State in ``cfg.state_layout``)."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the ids)
@@ -105,6 +108,8 @@ def make_sweep_env(cfg: SweepCollectConfig) -> Any:
     kwargs: dict[str, Any] = {"disable_env_checker": True}
     if cfg.obs == "Pixels":
         kwargs["render_size"] = cfg.render_size
+    else:
+        kwargs["state_layout"] = cfg.state_layout
     return gym.make(cfg.env_id, **kwargs)
 
 
@@ -163,6 +168,8 @@ def collect_sweep_episodes(
     }
     if cfg.obs == "State":
         metadata.pop("render_size")
+    else:  # frames do not depend on the state layout
+        metadata.pop("state_layout")
     if cfg.policy != "noisy":
         metadata.pop("noise_std")
         metadata.pop("pause_prob")

@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from envs.sweep.embodiments import EMBODIMENTS, Embodiment
 from envs.sweep.entities import SHAPE_RAD, SHAPE_TYPES, Debris, GoalZone, PhysicsParams
-from envs.sweep.ids import EMBODIMENT_NAMES, OBS_TYPES, VARIANTS, VIEW_MODES
+from envs.sweep.ids import EMBODIMENT_NAMES, OBS_TYPES, STATE_LAYOUTS, VARIANTS, VIEW_MODES
 from envs.sweep.render import check_size
 from envs.sweep.style import COLOR_NAMES
 from envs.sweep.world import FPS, World
@@ -29,6 +29,11 @@ D_MAX = 2.8284271247461903
 #: Dense reward: a debris above this height counts as delivered (distance 0).
 DENSE_DONE_Y = 0.88
 DENSE_GOAL_Y = 1.0
+#: `state_layout="shared"`: every body reports this many floats (the Gripper's native length).
+SHARED_STATE_DIM = 17
+#: `state_layout="shared"`: slot 16 of a stick, which has no fingers: the Gripper's value with its fingers
+#: open (as at reset), so the slot means "open" for every body.
+NO_FINGERS_OPENING = 1.0
 
 _FLAGS: dict[str, frozenset[str]] = {
     "Demo": frozenset(),
@@ -104,7 +109,9 @@ class SweepToTopEnv(gym.Env):
     NaN or infinite entries, raises a ValueError.
 
     ## Observation Space
-    `obs_type="State"`: `Box(low, high, (16,), float32)`, `(17,)` for the Gripper:
+    `obs_type="State"`: `Box(low, high, (16,), float32)` for the sticks and `(17,)` for the Gripper with
+    `state_layout="native"` (the default, the original's vectors); `(17,)` for every body with
+    `state_layout="shared"`, so one representation reads them all, each slot meaning the same:
 
     | Index | Observation | Bounds |
     |-------|-------------|--------|
@@ -113,7 +120,11 @@ class SweepToTopEnv(gym.Env):
     | 8-9 | cos, sin of the robot's angle (0 = facing +y) | [-1, 1] |
     | 10-12 | distance robot - debris i, / D_MAX (2 sqrt 2) | [0, 1.1] |
     | 13-15 | \\|1 - y\\| of debris i, / D_MAX | [0, 1] |
-    | 16 | Gripper only: finger opening (1 open, 0 closed) | [0, 1] |
+    | 16 | finger opening (1 open, 0 closed): the Gripper's; a stick's absent ("native") or 1.0 ("shared") | [0, 1] |
+
+    Under `"shared"` a stick's slot 16 is the constant 1.0 (`NO_FINGERS_OPENING`), the Gripper's reading
+    with its fingers open, as at reset: a body without fingers reads as open. The Gripper's vector is the
+    same in both layouts.
 
     `obs_type="Pixels"`: `Box(0, 255, (H, W, 3), uint8)` RGB frames of size `render_size` (64 x 64 by
     default; 384 is the original's native size), `view_mode="Allo"` (the whole arena) or `"Ego"` (camera
@@ -148,7 +159,11 @@ class SweepToTopEnv(gym.Env):
     `view_mode` ("Allo", "Ego"), `variant` ("Demo", "TestLayout", "TestShape", "TestColor",
     "TestDynamics", "TestAll"), all case-insensitive; `dense_reward` (bool); `render_size` (int or
     (height, width), default 64: the pixel observation's and `render()`'s size); `render_mode`
-    (None or "rgb_array"); `max_episode_steps` ("auto", int or None).
+    (None or "rgb_array"); `max_episode_steps` ("auto", int or None); `state_layout` ("native", the
+    default: 16 floats for the sticks, 17 for the Gripper; or "shared": 17 for every body, slot 16 the
+    Gripper's finger opening or 1.0 for a stick; case-insensitive; accepted and ignored with
+    `obs_type="Pixels"`). All pass through `gymnasium.make(id, ...)`, e.g.
+    `gymnasium.make("SweepToTop-Longstick-State-Allo-Demo-v0", state_layout="shared")`.
 
     ## Fidelity to x-magical, and deliberate deviations
     - Checked step by step against trajectories recorded from x-magical 0.0.4 (pymunk 5.6) under fixed
@@ -186,11 +201,13 @@ class SweepToTopEnv(gym.Env):
         render_size: int | tuple[int, int] = 64,
         render_mode: str | None = None,
         max_episode_steps: int | Literal["auto"] | None = "auto",
+        state_layout: str = "native",
     ) -> None:
         self.embodiment = _canonical(embodiment, EMBODIMENT_NAMES, "embodiment")
         self.obs_type = _canonical(obs_type, OBS_TYPES, "observation type")
         self.view_mode = _canonical(view_mode, VIEW_MODES, "view mode")
         self.variant = _canonical(variant, VARIANTS, "variant")
+        self.state_layout = _canonical(state_layout, STATE_LAYOUTS, "state layout")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: None, 'rgb_array'")
         self.render_size = check_size(render_size)
@@ -211,8 +228,9 @@ class SweepToTopEnv(gym.Env):
         dof = self._robot_cls.DOF
         self.action_space = spaces.Box(-1.0, 1.0, (dof,), dtype=np.float32)
         if self.obs_type == "State":
-            low = [-1.1] * 8 + [-1.0] * 2 + [0.0] * 6 + [0.0] * (dof - 2)
-            high = [1.1] * 8 + [1.0] * 2 + [1.1] * 3 + [1.0] * 3 + [1.0] * (dof - 2)
+            n_extra = SHARED_STATE_DIM - 16 if self.state_layout == "shared" else dof - 2
+            low = [-1.1] * 8 + [-1.0] * 2 + [0.0] * 6 + [0.0] * n_extra
+            high = [1.1] * 8 + [1.0] * 2 + [1.1] * 3 + [1.0] * 3 + [1.0] * n_extra
             self.observation_space = spaces.Box(
                 np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32
             )
@@ -263,7 +281,10 @@ class SweepToTopEnv(gym.Env):
             ex, ey = rx - dx, ry - dy
             to_robot.append(math.sqrt(ex * ex + ey * ey) / D_MAX)
             to_goal.append(abs(dy - DENSE_GOAL_Y) / D_MAX)
-        values = [rx, ry, *pos, math.cos(ra), math.sin(ra), *to_robot, *to_goal, *world.robot.state_extra()]
+        extra = world.robot.state_extra()
+        if self.state_layout == "shared" and not extra:
+            extra = [NO_FINGERS_OPENING]  # a stick: no fingers, reported as open
+        values = [rx, ry, *pos, math.cos(ra), math.sin(ra), *to_robot, *to_goal, *extra]
         return np.array(values, dtype=np.float32)
 
     def _observe(self) -> np.ndarray:

@@ -11,6 +11,8 @@ EMBODIMENT_NAMES: tuple[str, ...] = ("Gripper", "Shortstick", "Mediumstick", "Lo
 OBS_TYPES: tuple[str, ...] = ("Pixels", "State")
 VIEW_MODES: tuple[str, ...] = ("Allo", "Ego")
 VARIANTS: tuple[str, ...] = ("Demo", "TestLayout", "TestShape", "TestColor", "TestDynamics", "TestAll")
+#: State-vector layouts: "native" (16 floats for the sticks, 17 for the Gripper) or "shared" (17 for every body).
+STATE_LAYOUTS: tuple[str, ...] = ("native", "shared")
 VERSION = "v0"
 #: Episode length per embodiment (x-magical halves it for the Longstick, which needs little time).
 EPISODE_STEPS: dict[str, int] = {"Gripper": 100, "Shortstick": 100, "Mediumstick": 100, "Longstick": 50}

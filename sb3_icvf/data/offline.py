@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -171,6 +172,20 @@ def _check_actions(actions: np.ndarray, space: spaces.Space | None) -> tuple[np.
         raise TypeError(f"action_space must be a gymnasium Box or Discrete, got {space!r}")
     out.flags.writeable = False
     return out, space
+
+
+def _space_mismatch(space: spaces.Space, reference: spaces.Space, what: str, ref: str) -> str | None:
+    """How ``space`` differs from dataset ``ref``'s ``reference`` (a phrase), or None when they are equal;
+    names the difference when joining datasets."""
+    if space == reference:
+        return None
+    if type(space) is not type(reference):
+        return f"{what} space {space}, but dataset {ref!r} has {reference} (a {type(reference).__name__})"
+    for attr in ("shape", "dtype", "n", "start"):
+        mine, theirs = getattr(space, attr, None), getattr(reference, attr, None)
+        if mine != theirs:
+            return f"{what} {attr} {mine} ({space}), but dataset {ref!r} has {theirs} ({reference})"
+    return f"{what} space {space}, but dataset {ref!r} has {reference} (the bounds differ)"
 
 
 def _unpack_spaces(env_or_spaces: Any) -> tuple[Any, Any]:
@@ -533,6 +548,51 @@ class OfflineDataset:
             steps["truncations"],
             action_space=steps["action_space"],
         )
+
+    @classmethod
+    def concatenate(
+        cls, datasets: Sequence[OfflineDataset], names: Sequence[str] | None = None
+    ) -> OfflineDataset:
+        """Join datasets (frames copied once) episode after episode, e.g. to mix expert and noisy data.
+
+        The frames are :meth:`PassiveDataset.concatenate` of the inputs' :meth:`passive` views (a source
+        label per row, ``names[i]`` or ``"i"``; metadata ``{"concatenated": [{"name", "metadata"}, ...]}``),
+        so every episode stays intact and frames are stored once (stacks are still built by index). The
+        per-transition arrays follow in the same order, so transition ``t`` of input ``i`` is transition
+        ``offset_i + t`` of the result. All inputs must share ``observation_space`` (shape, dtype,
+        bounds), ``frame_stack`` and ``action_space``; stored frame layouts and float widths may differ,
+        as for PassiveDataset.
+        """
+        datasets = list(datasets)
+        if not datasets:
+            raise ValueError("concatenate needs at least one dataset")
+        if names is not None and len(names) != len(datasets):
+            raise ValueError(f"got {len(names)} names for {len(datasets)} datasets")
+        labels = [str(i) for i in range(len(datasets))] if names is None else [str(n) for n in names]
+        for label, ds in zip(labels, datasets, strict=True):
+            if not isinstance(ds, OfflineDataset):
+                raise TypeError(f"dataset {label!r} is a {type(ds).__name__}, not an OfflineDataset")
+        first, ref = datasets[0], labels[0]
+        for label, ds in zip(labels[1:], datasets[1:], strict=True):
+            what = _space_mismatch(ds.observation_space, first.observation_space, "observation", ref)
+            if what is None and ds.frame_stack != first.frame_stack:
+                what = (
+                    f"frame_stack={ds.frame_stack}, but dataset {ref!r} has frame_stack={first.frame_stack}"
+                )
+            if what is None:
+                what = _space_mismatch(ds.action_space, first.action_space, "action", ref)
+            if what is not None:
+                raise ValueError(f"cannot concatenate: dataset {label!r} has {what}")
+
+        frames = PassiveDataset.concatenate([ds.passive() for ds in datasets], names)
+        parts = {
+            key: np.concatenate([getattr(ds, key) for ds in datasets])
+            for key in ("actions", "rewards", "terminations", "truncations")
+        }
+        parts["actions"].flags.writeable = False
+        out = object.__new__(cls)
+        out._set(frames, action_space=first.action_space, **parts)
+        return out
 
     # ------------------------------------------------------------------------------------ transforms
 
