@@ -4,15 +4,19 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo gridworld test bench lint clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -d $(VENV) || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e ".[dev,minari,sweep,atari,maze]"
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[dev,minari,sweep,atari,maze,zoo]"
 	touch $(STAMP)
 
+# the main job on its small embedded default: the embodiment swap's smoke config (table printed, plots written)
 demo: $(STAMP)
+	$(BIN)/python scripts/embodiment_swap.py --config zoo_configs/experiments/embodiment_swap_smoke.yml
+
+gridworld: $(STAMP)
 	$(BIN)/python scripts/gridworld_icvf.py --out results/gridworld
 
 test: $(STAMP)

@@ -185,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--embodiment", default="Shortstick", help="Gripper, Shortstick, Mediumstick or Longstick")
     s.add_argument("--obs", default="State", help="State or Pixels")
-    s.add_argument("--policy", default="expert", help="expert, noisy or random")
+    s.add_argument("--policy", default="expert", help="expert, noisy, random, reactive or reactive_noisy")
     s.add_argument("--episodes", type=int, required=True)
     s.add_argument("--out", required=True, help="Minari dataset id (e.g. sweep/shortstick-state-expert-v0) or .npz path")
     s.add_argument("--format", default="minari", help="minari (default) or npz")

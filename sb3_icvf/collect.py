@@ -24,7 +24,9 @@ import numpy as np
 
 from sb3_icvf.data import OfflineDataset
 
-POLICIES: tuple[str, ...] = ("expert", "noisy", "random")
+#: "expert" / "noisy": the planning expert and its noisy version; "reactive" / "reactive_noisy": the
+#: memoryless expert (Gripper, Shortstick), whose actions a network can clone, and its noisy version.
+POLICIES: tuple[str, ...] = ("expert", "noisy", "random", "reactive", "reactive_noisy")
 FORMATS: tuple[str, ...] = ("minari", "npz")
 
 
@@ -88,14 +90,17 @@ class SweepCollectConfig:
 
 
 def make_policy(name: str, env: Any, seed: int, noise_std: float = 0.3, pause_prob: float = 0.1) -> Callable:
-    """The policy ``name`` (expert, noisy, random) for ``env`` as a callable obs -> action."""
-    from envs.sweep.experts import NoisyExpert, RandomPolicy, SweepExpert
+    """The policy ``name`` (one of ``POLICIES``) for ``env`` as a callable obs -> action."""
+    from envs.sweep.experts import NoisyExpert, RandomPolicy, ReactiveExpert, SweepExpert
 
     name = _choose(name, POLICIES, "policy")
     if name == "expert":
         return SweepExpert(env)
-    if name == "noisy":
-        return NoisyExpert(env, noise_std=noise_std, pause_prob=pause_prob, seed=seed)
+    if name == "reactive":
+        return ReactiveExpert(env)
+    if name in ("noisy", "reactive_noisy"):
+        expert = "reactive" if name == "reactive_noisy" else "planner"
+        return NoisyExpert(env, noise_std=noise_std, pause_prob=pause_prob, seed=seed, expert=expert)
     return RandomPolicy(env, seed=seed)
 
 
@@ -170,7 +175,7 @@ def collect_sweep_episodes(
         metadata.pop("render_size")
     else:  # frames do not depend on the state layout
         metadata.pop("state_layout")
-    if cfg.policy != "noisy":
+    if cfg.policy not in ("noisy", "reactive_noisy"):
         metadata.pop("noise_std")
         metadata.pop("pause_prob")
     return episodes, metadata, env

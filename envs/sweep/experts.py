@@ -460,12 +460,22 @@ def expert_policy(env: gym.Env) -> Policy:
 
 
 class NoisyExpert:
-    """The expert with Gaussian action noise (`noise_std`) and random pauses (`pause_prob`)."""
+    """An expert with Gaussian action noise (`noise_std`) and random pauses (`pause_prob`).
+
+    `expert` is the policy perturbed: "planner" (`SweepExpert`, the default) or "reactive" (`ReactiveExpert`).
+    """
 
     def __init__(
-        self, env: gym.Env, noise_std: float = 0.3, pause_prob: float = 0.1, seed: int | None = None
+        self,
+        env: gym.Env,
+        noise_std: float = 0.3,
+        pause_prob: float = 0.1,
+        seed: int | None = None,
+        expert: str = "planner",
     ) -> None:
-        self.expert = SweepExpert(env)
+        if expert not in ("planner", "reactive"):
+            raise ValueError(f"unknown expert {expert!r}; valid: 'planner', 'reactive'")
+        self.expert = SweepExpert(env) if expert == "planner" else ReactiveExpert(env)
         self.space = env.action_space
         self.noise_std, self.pause_prob = float(noise_std), float(pause_prob)
         self.rng = np.random.default_rng(seed)
@@ -495,6 +505,91 @@ class RandomPolicy:
         """A uniform sample from the action space."""
         low, high = self.space.low, self.space.high
         return self.rng.uniform(low, high).astype(np.float32)
+
+    def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:
+        return self.act(obs)
+
+
+#: Memoryless expert, per embodiment: (distance below the debris to line up at, body radius for clearance).
+REACTIVE: dict[str, tuple[float, float]] = {
+    "Gripper": (0.52, 0.21),
+    "Shortstick": (0.35, 0.16),
+}
+#: Turn commands beyond this have no further effect (the turn rate saturates near a1 = 0.06).
+TURN_CAP = 0.1
+
+
+class ReactiveExpert:
+    """A memoryless scripted expert: its action is a fixed, mostly smooth function of the current state.
+
+    `SweepExpert` plans a delivery order and a route at reset and keeps them as hidden state, so the
+    same state can carry opposite actions (forwards in one episode, backwards in another) and a
+    network cloning it averages them towards standing still. This expert re-decides everything from
+    the state each step: the target is the undelivered debris nearest in x, it backs straight off a
+    delivered debris, lines up a fixed distance below the target (going down first when the direct
+    line would hit a debris), turns to face it and pushes it up. Speeds taper smoothly with the
+    heading error and turn commands stop at `TURN_CAP`, past which the turn rate no longer changes, so
+    the labels carry no jumps that make no difference to the motion. Gripper and Shortstick only.
+    """
+
+    def __init__(self, env: gym.Env, gain: float = 0.25) -> None:
+        self.env = env.unwrapped
+        self.embodiment: str = self.env.embodiment
+        if self.embodiment not in REACTIVE:
+            raise ValueError(f"ReactiveExpert supports {sorted(REACTIVE)}, not {self.embodiment!r}")
+        self.approach, self.radius = REACTIVE[self.embodiment]
+        self.gain = float(gain)
+        self.dof = int(self.env.action_space.shape[0])
+
+    def _action(self, speed: float, turn: float) -> np.ndarray:
+        act = [float(np.clip(speed, -1.0, 1.0)), float(np.clip(turn, -TURN_CAP, TURN_CAP))]
+        if self.dof == 3:
+            act.append(-1.0)  # fingers open: the open fingers cup the debris
+        return np.array(act, dtype=np.float32)
+
+    def act(self, obs: np.ndarray | None = None) -> np.ndarray:
+        """Next action from the env's true state (`obs` is ignored)."""
+        world = self.env.world
+        x, y, a = world.robot.pose
+        xy = [(float(p[0]), float(p[1])) for p in world.debris_positions()]
+        left = [i for i, p in enumerate(xy) if p[1] < PUSH_TO]
+        if not left:
+            return self._action(-MAX_SPEED, 0.0)  # back out of the goal
+        for j in range(len(xy)):  # back straight off a delivered debris before turning
+            if j not in left and y > 0.35 and math.hypot(xy[j][0] - x, xy[j][1] - y) < 0.45 and abs(_wrap(a)) < 0.6:
+                return self._action(-MAX_SPEED, 0.0)
+        i = min(left, key=lambda k: abs(xy[k][0] - x) + 0.5 * max(0.0, y - xy[k][1]))
+        dx, dy = xy[i]
+        ahead = -(dx - x) * math.sin(a) + (dy - y) * math.cos(a)
+        lateral = (dx - x) * math.cos(a) + (dy - y) * math.sin(a)
+        to_debris = _heading_to(dx - x, dy - y)
+        tol = 0.07 + 0.1 * max(0.0, self.approach - ahead)
+        if (
+            0.2 * (self.radius / 0.21) < ahead < self.approach + 0.1
+            and abs(lateral) < tol
+            and abs(_wrap(to_debris - a)) < 0.35
+            and abs(dx - x) < 0.15
+        ):  # pushing: face the debris, leaning back towards straight up
+            err = _wrap(to_debris - 0.3 * _wrap(to_debris) - a)
+            return self._action(MAX_SPEED * max(0.0, math.cos(err)) ** 2, self.gain * err)
+        spot = (dx, dy - self.approach)
+        others = [xy[k] for k in left if k != i]
+        clear = self.radius + DEBRIS_HALF * 1.42 + 0.02
+        blocked = any(_seg_dist(o, (x, y), spot) < clear for o in others) or _seg_dist(
+            (dx, dy), (x, y), spot
+        ) < min(clear, self.approach - 0.03)
+        target = (x, spot[1]) if blocked and y > spot[1] + 0.05 else spot
+        tx, ty = target[0] - x, target[1] - y
+        dist = math.hypot(tx, ty)
+        if target == spot and dist < 0.1:  # lined up: turn to the debris, speeding up as the error shrinks
+            err = _wrap(to_debris - a)
+            return self._action(MAX_SPEED * max(0.0, math.cos(min(4.0 * abs(err), math.pi / 2))) ** 2, self.gain * err)
+        fwd = _wrap(_heading_to(tx, ty) - a)
+        back = _wrap(fwd + math.pi)
+        reverse = abs(back) < abs(fwd)
+        err = back if reverse else fwd
+        speed = min(MAX_SPEED, dist / 0.125) * max(0.0, math.cos(err)) ** 4
+        return self._action(-speed if reverse else speed, self.gain * err)
 
     def __call__(self, obs: np.ndarray | None = None) -> np.ndarray:
         return self.act(obs)

@@ -1,0 +1,662 @@
+"""The embodiment-swap experiment (the paper's XMagical setting): pre-train on other bodies' passive
+frames, learn the Gripper offline from a little actionful data, and compare arms in one table.
+
+Stages, each cached by the config that makes it and the code version, so a rerun recomputes only what
+changed and an interrupted run resumes where it stopped:
+
+1. **collect**: per embodiment, ``frames`` SweepToTop transitions on TestLayout, ``expert_fraction`` of
+   them from an expert and the rest from a suboptimal (noisy) version of it, in one shared State layout;
+2. **pretrain**: one ICVF per pre-training arm and seed on its passive frames (actions and rewards
+   dropped); ``fit`` checkpoints, so a stopped pre-training continues;
+3. **downstream**: per seed and arm, IQL (or behaviour cloning) on the arm's labelled Gripper data,
+   with the representation plugged in by the arm's mode, evaluated every ``eval_interval`` gradient
+   steps on ``eval_episodes`` TestLayout episodes whose seeds no dataset uses;
+4. **report**: metrics CSV, markdown table, learning curves, V(s, z, z) along an expert episode,
+   linear probes of the Gripper's returns, and ``summary.json`` (``{task}/{arm}/mean|std|n_seeds``).
+
+Arms are registry entries (:data:`ARMS`, :func:`register_arm`), so further methods join by name.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from sb3_icvf.data.io import atomic_write, write_json
+from sb3_icvf.data.offline import OfflineDataset
+
+TASK = "gripper"
+TARGET = "Gripper"
+EMBODIMENTS = ("Gripper", "Shortstick", "Mediumstick", "Longstick")
+MODES = ("frozen", "finetuned", "regularised")
+PLACEMENTS = ("v_only", "shared")
+LEARNERS = ("iql", "bc")
+#: Episode seeds of collected data: embodiment k, policy j start at DATA_SEED + 100_000 * (2 k + j).
+DATA_SEED_STRIDE = 100_000
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One arm: what it pre-trains on (None: nothing), which labelled data it learns from, and how."""
+
+    passive: tuple[str, ...] | None  # embodiments whose passive frames pre-train the representation
+    labelled: str  # "subsample" (the few labelled Gripper transitions), "all" (all of them), "expert"
+    learner: str = "iql"  # "iql" or "bc"
+    description: str = ""
+
+
+ARMS: dict[str, ArmSpec] = {
+    "none": ArmSpec(None, "subsample", description="IQL from scratch on the labelled subsample"),
+    "icvf_same": ArmSpec(("Gripper",), "subsample", description="ICVF on the Gripper's passive frames"),
+    "icvf_cross": ArmSpec(
+        ("Shortstick", "Mediumstick", "Longstick"), "subsample", description="ICVF on the sticks' frames only"
+    ),
+    "oracle": ArmSpec(None, "all", description="IQL on all Gripper frames with their true labels"),
+    "bc_expert": ArmSpec(None, "expert", learner="bc", description="behaviour cloning on the expert's data"),
+}
+
+
+def register_arm(name: str, spec: ArmSpec) -> None:
+    """Add an arm (e.g. a comparison method) that configs can then name in ``arms``."""
+    if name in ARMS:
+        raise ValueError(f"arm {name!r} is already registered")
+    if spec.labelled not in ("subsample", "all", "expert") or spec.learner not in LEARNERS:
+        raise ValueError(f"bad arm spec {spec}")
+    ARMS[name] = spec
+
+
+def _check_keys(values: dict[str, Any], cls: type, where: str) -> None:
+    valid = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {where} keys {unknown}; valid keys: {valid}")
+
+
+def _choice(value: str, valid: Sequence[str], what: str) -> str:
+    if value not in valid:
+        raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
+    return value
+
+
+@dataclass
+class DataConfig:
+    """Per embodiment: ``frames`` transitions, ``expert_fraction`` from the expert, the rest suboptimal."""
+
+    obs: str = "State"
+    variant: str = "TestLayout"
+    state_layout: str = "shared"
+    render_size: int = 64
+    frames: int = 150_000
+    expert_fraction: float = 1.0 / 3.0
+    #: expert policy per embodiment ("reactive" needs Gripper/Shortstick; the rest use the planner)
+    experts: dict = field(default_factory=lambda: {"Gripper": "reactive"})
+    noise_std: float = 0.3
+    pause_prob: float = 0.1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < float(self.expert_fraction) <= 1.0:
+            raise ValueError(f"expert_fraction must lie in (0, 1], got {self.expert_fraction}")
+        if int(self.frames) <= 0:
+            raise ValueError(f"frames must be positive, got {self.frames}")
+        for body, name in self.experts.items():
+            _choice(body, EMBODIMENTS, "embodiment in data.experts")
+            _choice(name, ("expert", "reactive"), f"expert for {body}")
+
+
+@dataclass
+class PretrainConfig:
+    """ICVF settings: a preset, overrides of :class:`~sb3_icvf.icvf.ICVFConfig`, and the step count."""
+
+    preset: str = "state"
+    steps: int = 20_000
+    icvf: dict = field(default_factory=dict)
+    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
+
+
+@dataclass
+class DownstreamConfig:
+    """The offline learner's data, settings and evaluation."""
+
+    transitions: int = 10_000
+    steps: int = 20_000
+    eval_interval: int = 5_000
+    eval_episodes: int = 50
+    eval_seed: int = 10_000_000
+    mode: str = "regularised"
+    placement: str = "shared"
+    alpha: float = 10.0
+    net_arch: list = field(default_factory=lambda: [256, 256])
+    iql: dict = field(default_factory=dict)  # IQL keyword arguments (expectile, temperature, ...)
+    #: per-arm overrides of mode / placement / alpha, e.g. {icvf_cross: {mode: frozen}}
+    arm_settings: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _choice(self.mode, MODES, "mode")
+        _choice(self.placement, PLACEMENTS, "placement")
+        for arm, over in self.arm_settings.items():
+            bad = sorted(set(over) - {"mode", "placement", "alpha"})
+            if bad:
+                raise ValueError(f"unknown arm_settings keys {bad} for {arm!r}; valid: ['alpha', 'mode', 'placement']")
+            if "mode" in over:
+                _choice(over["mode"], MODES, f"mode of {arm}")
+            if "placement" in over:
+                _choice(over["placement"], PLACEMENTS, f"placement of {arm}")
+        if self.eval_interval <= 0 or self.steps <= 0:
+            raise ValueError("steps and eval_interval must be positive")
+
+
+@dataclass
+class SwapConfig:
+    """The whole experiment; read from YAML with :meth:`from_yaml` (unknown keys are errors)."""
+
+    name: str = "embodiment_swap"
+    seeds: list = field(default_factory=lambda: [0, 1, 2])
+    arms: list = field(default_factory=lambda: ["none", "icvf_same", "icvf_cross", "oracle", "bc_expert"])
+    data: DataConfig = field(default_factory=DataConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
+    cache_dir: str = "results/cache/embodiment_swap"
+    workers: int = 1
+    probe_episodes: int = 200  # Gripper episodes of the linear return probes
+
+    def __post_init__(self) -> None:
+        for arm in self.arms:
+            _choice(arm, list(ARMS), "arm")
+        if not self.seeds:
+            raise ValueError("seeds must name at least one seed")
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> SwapConfig:
+        """Build from nested dicts, naming unknown keys at every level."""
+        values = dict(values)
+        _check_keys(values, cls, "experiment config")
+        parts = {"data": DataConfig, "pretrain": PretrainConfig, "downstream": DownstreamConfig}
+        for key, sub in parts.items():
+            if key in values:
+                section = dict(values[key] or {})
+                _check_keys(section, sub, f"{key}")
+                values[key] = sub(**section)
+        return cls(**values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> SwapConfig:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"experiment config {path} does not exist")
+        return cls.from_dict(yaml.safe_load(path.read_text()) or {})
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ----------------------------------------------------------------------------------- caching
+def code_version(*modules: str) -> str:
+    """A hash of the source files of ``modules`` (packages hash every .py file under them)."""
+    import importlib
+
+    digest = hashlib.sha1()
+    for name in modules:
+        mod = importlib.import_module(name)
+        path = Path(mod.__file__)  # type: ignore[arg-type]
+        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
+        for f in files:
+            digest.update(f.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def _key(obj: Any) -> str:
+    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+DATA_CODE = ("envs.sweep", "sb3_icvf.collect")
+PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
+
+
+def episode_steps(embodiment: str) -> int:
+    from envs.sweep.embodiments import EMBODIMENTS as BODIES
+
+    return int(BODIES[embodiment].EPISODE_STEPS)
+
+
+def collect_specs(cfg: DataConfig, embodiment: str) -> list[dict[str, Any]]:
+    """The two collection configs (expert, suboptimal) of one embodiment, as SweepCollectConfig kwargs."""
+    k = EMBODIMENTS.index(embodiment)
+    episodes = max(1, math.ceil(cfg.frames / episode_steps(embodiment)))
+    n_expert = max(1, round(cfg.expert_fraction * episodes))
+    expert = cfg.experts.get(embodiment, "expert")
+    noisy = "reactive_noisy" if expert == "reactive" else "noisy"
+    common = dict(
+        embodiment=embodiment, obs=cfg.obs, variant=cfg.variant, view="Allo",
+        render_size=cfg.render_size, state_layout=cfg.state_layout,
+        noise_std=cfg.noise_std, pause_prob=cfg.pause_prob,
+    )
+    specs = [dict(common, policy=expert, episodes=n_expert, seed=cfg.seed + DATA_SEED_STRIDE * 2 * k)]
+    if episodes - n_expert > 0:
+        specs.append(dict(common, policy=noisy, episodes=episodes - n_expert, seed=cfg.seed + DATA_SEED_STRIDE * (2 * k + 1)))
+    return specs
+
+
+def data_path(cache: Path, spec: dict[str, Any]) -> Path:
+    key = _key({"spec": spec, "code": code_version(*DATA_CODE)})
+    return cache / "data" / f"{spec['embodiment'].lower()}-{spec['policy']}-{key}.npz"
+
+
+def collect_one(cache: Path, spec: dict[str, Any]) -> Path:
+    """Collect (or reuse) one dataset; written atomically, so a partial file never counts as cached."""
+    from sb3_icvf.collect import SweepCollectConfig, collect_sweep_episodes, episodes_to_offline
+
+    path = data_path(cache, spec)
+    if path.exists():
+        return path
+    cfg = SweepCollectConfig(**spec)
+    episodes, meta, env = collect_sweep_episodes(cfg)
+    data = episodes_to_offline(episodes, env.action_space, meta)
+    env.close()
+    data.save_npz(path)
+    return path
+
+
+def load_embodiment(cache: Path, cfg: DataConfig, embodiment: str) -> tuple[OfflineDataset, OfflineDataset]:
+    """(expert data, expert + suboptimal data) of one embodiment, from the cache."""
+    specs = collect_specs(cfg, embodiment)
+    parts = [OfflineDataset.from_npz(data_path(cache, s)) for s in specs]
+    mixed = parts[0] if len(parts) == 1 else OfflineDataset.concatenate(parts, names=[s["policy"] for s in specs])
+    return parts[0], mixed
+
+
+def check_layout(data: OfflineDataset, env: Any, what: str) -> None:
+    """A clear error when a dataset's observations do not fit the env (e.g. another state layout)."""
+    if data.observation_space.shape != env.observation_space.shape:
+        raise ValueError(
+            f"{what}: observations of shape {data.observation_space.shape} do not match the env's "
+            f"{env.observation_space.shape} (another obs type or state layout?)"
+        )
+
+
+# ----------------------------------------------------------------------------------- pretraining
+def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
+    spec = ARMS[arm]
+    specs = [s for body in spec.passive or () for s in collect_specs(cfg.data, body)]
+    return _key({
+        "data": [data_path(Path("."), s).name for s in specs],
+        "pretrain": dataclasses.asdict(cfg.pretrain) | {"per_seed": None},
+        "seed": seed, "code": code_version(*PRETRAIN_CODE),
+    })
+
+
+def pretrain_path(cfg: SwapConfig, arm: str, seed: int) -> Path:
+    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    return Path(cfg.cache_dir) / "icvf" / f"{arm}-s{seed}-{pretrain_key(cfg, arm, seed)}.pt"
+
+
+def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
+    """Pre-train (or resume, or reuse) one arm's ICVF; returns the checkpoint path."""
+    import torch as th
+
+    from sb3_icvf.data.passive import PassiveDataset
+    from sb3_icvf.icvf import ICVF
+
+    th.set_num_threads(1)
+    cfg = SwapConfig.from_dict(cfg_dict)
+    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    path = pretrain_path(cfg, arm, seed)
+    done = path.with_suffix(".done")
+    if done.exists():
+        return str(path)
+    cache = Path(cfg.cache_dir)
+    bodies = ARMS[arm].passive or ()
+    passives = [load_embodiment(cache, cfg.data, body)[1].passive() for body in bodies]
+    passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
+    model = ICVF(passive, cfg.pretrain.icvf, preset=cfg.pretrain.preset, seed=seed, device="cpu")
+    interval = max(1, cfg.pretrain.steps // 10)
+    model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
+    done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
+    return str(path)
+
+
+# ----------------------------------------------------------------------------------- downstream
+def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
+    over = cfg.arm_settings.get(arm, {})
+    return {
+        "mode": over.get("mode", cfg.mode),
+        "placement": over.get("placement", cfg.placement),
+        "alpha": float(over.get("alpha", cfg.alpha)),
+    }
+
+
+def make_env(cfg: DataConfig) -> Any:
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers the ids)
+    from envs.sweep import env_id
+
+    kwargs: dict[str, Any] = {"disable_env_checker": True}
+    if cfg.obs == "Pixels":
+        kwargs["render_size"] = cfg.render_size
+    else:
+        kwargs["state_layout"] = cfg.state_layout
+    return gym.make(env_id(TARGET, cfg.obs, "Allo", cfg.variant), **kwargs)
+
+
+def evaluate(model: Any, cfg: SwapConfig) -> tuple[float, float]:
+    """Mean and std of the final eval_score over the evaluation episodes (all stepped in lockstep)."""
+    n = cfg.downstream.eval_episodes
+    envs_ = [make_env(cfg.data) for _ in range(n)]
+    obs = np.stack([e.reset(seed=cfg.downstream.eval_seed + i)[0] for i, e in enumerate(envs_)])
+    scores = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    while alive.any():
+        actions, _ = model.predict(obs, deterministic=True)
+        for i, e in enumerate(envs_):
+            if not alive[i]:
+                continue
+            o, _, term, trunc, info = e.step(actions[i])
+            obs[i] = o
+            scores[i] = info["eval_score"]
+            alive[i] = not (term or trunc)
+    for e in envs_:
+        e.close()
+    return float(scores.mean()), float(scores.std())
+
+
+def labelled_data(cfg: SwapConfig, arm: str, seed: int) -> OfflineDataset:
+    expert, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+    kind = ARMS[arm].labelled
+    if kind == "expert":
+        return expert
+    if kind == "all":
+        return mixed
+    return mixed.subsample(cfg.downstream.transitions, by="transition", seed=seed)
+
+
+def unit_path(out: Path, arm: str, seed: int) -> Path:
+    return out / "runs" / f"{arm}-s{seed}.json"
+
+
+def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
+    ckpt = pretrain_path(cfg, arm, seed).name if ARMS[arm].passive else None
+    return _key({
+        "downstream": dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)},
+        "data": dataclasses.asdict(cfg.data), "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
+        "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", *DATA_CODE),
+    })
+
+
+def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> dict[str, Any]:
+    """Train and evaluate one (arm, seed); reuses a finished unit of the same key."""
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.extractor import ICVFFeaturesExtractor
+
+    th.set_num_threads(1)
+    cfg = SwapConfig.from_dict(cfg_dict)
+    path = unit_path(Path(out), arm, seed)
+    key = unit_key(cfg, arm, seed)
+    if path.exists():
+        done = json.loads(path.read_text())
+        if done.get("key") == key:
+            return done
+    spec, dcfg = ARMS[arm], cfg.downstream
+    env = make_env(cfg.data)
+    data = labelled_data(cfg, arm, seed)
+    check_layout(data, env, f"labelled data of arm {arm!r}")
+    setting = arm_setting(dcfg, arm)
+    policy_kwargs: dict[str, Any] = {"net_arch": list(dcfg.net_arch)}
+    extra: dict[str, Any] = {}
+    iql_kwargs = dict(dcfg.iql)
+    if spec.learner == "bc":
+        iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
+    if spec.passive:
+        ckpt = pretrain_path(cfg, arm, seed)
+        policy_kwargs.update(
+            features_extractor_class=ICVFFeaturesExtractor,
+            features_extractor_kwargs={"checkpoint": str(ckpt), "freeze": setting["mode"] == "frozen"},
+            share_features_extractor=setting["placement"] == "shared",
+        )
+        if setting["mode"] == "regularised":
+            bodies = spec.passive
+            passives = [load_embodiment(Path(cfg.cache_dir), cfg.data, b)[1].passive() for b in bodies]
+            from sb3_icvf.data.passive import PassiveDataset
+
+            passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
+            extra = {"passive_dataset": passive, "representation_alpha": setting["alpha"]}
+    policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
+    model = IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
+                **iql_kwargs, **extra)
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+
+    class _Eval(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % dcfg.eval_interval == 0 or self.num_timesteps == dcfg.steps:
+                mean, std = evaluate(self.model, cfg)
+                rows.append({"seed": seed, "arm": arm, "step": self.num_timesteps, "eval_score": mean,
+                             "eval_score_std": std, "seconds": round(time.perf_counter() - t0, 1)})
+            return True
+
+    model.learn(dcfg.steps, callback=_Eval())
+    if not rows or rows[-1]["step"] != dcfg.steps:
+        mean, std = evaluate(model, cfg)
+        rows.append({"seed": seed, "arm": arm, "step": dcfg.steps, "eval_score": mean, "eval_score_std": std,
+                     "seconds": round(time.perf_counter() - t0, 1)})
+    env.close()
+    result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
+              "final": rows[-1]["eval_score"], "rows": rows}
+    write_json(path, result)
+    return result
+
+
+# ----------------------------------------------------------------------------------- report
+def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
+    """Monte-Carlo discounted return from each transition to its episode's end."""
+    rewards, ends = data.rewards, data.terminations | data.truncations
+    out = np.zeros(len(rewards))
+    acc = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = rewards[t] + gamma * acc * (0.0 if ends[t] else 1.0)
+        out[t] = acc
+    return out
+
+
+def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
+    """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
+    import torch as th
+
+    from sb3_icvf.icvf import ICVF
+
+    _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+    obs = mixed.get(np.arange(len(mixed)))["observations"].reshape(len(mixed), -1).astype(np.float64)
+    targets = {"return": discounted_returns(mixed, 0.99)}
+    if cfg.data.obs == "State":
+        targets["debris_to_goal"] = obs[:, 13:16].sum(1)
+    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
+    test = ep % 5 == 0
+    feats: dict[str, np.ndarray] = {}
+    if cfg.data.obs == "State":
+        feats["raw_state"] = obs
+    first = next(iter(ckpts.values()), None)
+    raw = mixed.get(np.arange(len(mixed)))["observations"]
+    if first is not None:
+        rand = ICVF(None, ICVF.load(first).config, observation_space=mixed.observation_space, seed=12345, device="cpu")
+        feats["random_init"] = rand.representation(raw)
+    for arm, path in ckpts.items():
+        feats[arm] = ICVF.load(path, device="cpu").representation(raw)
+    th.set_num_threads(th.get_num_threads())
+    out: dict[str, float] = {}
+    for fname, x in feats.items():
+        x = np.asarray(x, dtype=np.float64)
+        mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
+        x = (x - mu) / sd
+        design = np.c_[x, np.ones(len(x))]
+        for tname, y in targets.items():
+            a = design[~test]
+            coef = np.linalg.solve(a.T @ a + 1.0 * np.eye(a.shape[1]), a.T @ y[~test])
+            resid = design[test] @ coef - y[test]
+            out[f"{fname}_{tname}_r2"] = float(1.0 - resid.var() / y[test].var())
+    return out
+
+
+def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
+    """V(s_t, z, z) along one expert Gripper episode for a few intentions z, one panel per ICVF arm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envs.sweep.experts import ReactiveExpert, SweepExpert
+    from sb3_icvf.icvf import ICVF
+
+    env = make_env(cfg.data)
+    obs, _ = env.reset(seed=cfg.downstream.eval_seed - 1)
+    expert = ReactiveExpert(env) if cfg.data.experts.get(TARGET) == "reactive" else SweepExpert(env)
+    frames, scores, done = [obs], [0.0], False
+    while not done:
+        obs, _, term, trunc, info = env.step(expert(obs))
+        frames.append(obs)
+        scores.append(info["eval_score"])
+        done = term or trunc
+    env.close()
+    traj = np.stack(frames)
+    picks = sorted({len(traj) // 3, 2 * len(traj) // 3, len(traj) - 1})
+    fig, axes = plt.subplots(1, len(ckpts) + 1, figsize=(4.2 * (len(ckpts) + 1), 3.2), squeeze=False)
+    for ax, (arm, ckpt) in zip(axes[0], ckpts.items(), strict=False):
+        model = ICVF.load(ckpt, device="cpu")
+        for t in picks:
+            z = np.repeat(traj[t : t + 1], len(traj), axis=0)
+            ax.plot(model.value(traj, z, z), label=f"z = s_{t}")
+            ax.axvline(t, color="grey", lw=0.5, ls=":")
+        ax.set_title(f"{arm}: V(s_t, z, z)")
+        ax.set_xlabel("t")
+        ax.legend(fontsize=7)
+    axes[0][-1].plot(scores, color="k")
+    axes[0][-1].set_title("episode eval_score")
+    axes[0][-1].set_xlabel("t")
+    fig.tight_layout()
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(rows: list[dict[str, Any]], arms: Sequence[str], path: Path) -> None:
+    """Mean +- std over seeds of eval_score against gradient steps, one line per arm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for arm in arms:
+        steps = sorted({r["step"] for r in rows if r["arm"] == arm})
+        if not steps:
+            continue
+        vals = [[r["eval_score"] for r in rows if r["arm"] == arm and r["step"] == s] for s in steps]
+        m = np.array([np.mean(v) for v in vals])
+        sd = np.array([np.std(v) for v in vals])
+        ax.plot(steps, m, marker="o", label=arm)
+        ax.fill_between(steps, m - sd, m + sd, alpha=0.15)
+    ax.set_xlabel("gradient steps")
+    ax.set_ylabel("eval_score (TestLayout)")
+    ax.set_ylim(0, 1)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[str, float], str]:
+    """``summary.json`` entries and the markdown table (mean +- std of the final eval_score per arm)."""
+    summary: dict[str, float] = {}
+    lines = ["| arm | final eval_score (mean +- std over seeds) | seeds | labelled transitions | mode |",
+             "|---|---|---|---|---|"]
+    for arm in arms:
+        finals = [r["final"] for r in results if r["arm"] == arm]
+        if not finals:
+            continue
+        m, sd = float(np.mean(finals)), float(np.std(finals))
+        summary[f"{TASK}/{arm}/mean"] = m
+        summary[f"{TASK}/{arm}/std"] = sd
+        summary[f"{TASK}/{arm}/n_seeds"] = len(finals)
+        first = next(r for r in results if r["arm"] == arm)
+        mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if ARMS[arm].passive else "-"
+        lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {mode} |")
+    return summary, "\n".join(lines) + "\n"
+
+
+def _map(fn: Callable, jobs: list[tuple], workers: int) -> list[Any]:
+    if workers <= 1 or len(jobs) <= 1:
+        return [fn(*j) for j in jobs]
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(fn, *zip(*jobs, strict=True)))
+
+
+def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run every stage (reusing cached ones) and write the results folder; returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cache = Path(cfg.cache_dir)
+    cfg_dict = cfg.to_dict()
+    with atomic_write(out / "config.yaml") as f:
+        f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
+    t0 = time.perf_counter()
+    bodies = sorted({TARGET, *(b for a in cfg.arms for b in (ARMS[a].passive or ()))}, key=EMBODIMENTS.index)
+    specs = [s for b in bodies for s in collect_specs(cfg.data, b)]
+    log(f"[collect] {len(specs)} datasets ({', '.join(bodies)})")
+    _map(collect_one, [(cache, s) for s in specs], cfg.workers)
+    pre = [(a, s) for a in cfg.arms if ARMS[a].passive for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
+    log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
+    _map(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
+    units = [(cfg_dict, str(out), a, s) for s in cfg.seeds for a in cfg.arms]
+    log(f"[downstream] {len(units)} runs of {cfg.downstream.steps} steps ({time.perf_counter() - t0:.0f} s)")
+    results = _map(downstream_one, units, cfg.workers)
+    rows = [r for res in results for r in res["rows"]]
+    with atomic_write(out / "metrics.csv") as f:
+        text = [",".join(rows[0])] + [",".join(str(r[k]) for k in rows[0]) for r in rows]
+        f.write(("\n".join(text) + "\n").encode())
+    summary, table = summarise(results, cfg.arms)
+    ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive}
+    log(f"[report] ({time.perf_counter() - t0:.0f} s)")
+    plot_curves(rows, cfg.arms, out / "learning_curves.png")
+    probes: dict[str, float] = {}
+    if ckpts:
+        plot_vzz(cfg, ckpts, out / "vzz_expert_episode.png")
+        probes = run_probes(cfg, ckpts)
+        write_json(out / "probes.json", probes)
+        table += "\nLinear probes (held-out R^2, ridge on standardised features; Gripper data; seed-"
+        table += f"{cfg.seeds[0]} ICVFs):\n\n| features | return R^2 | debris-to-goal R^2 |\n|---|---|---|\n"
+        for fname in dict.fromkeys(k.rsplit("_", 2)[0] for k in probes if k.endswith("_return_r2")):
+            ret = probes.get(f"{fname}_return_r2", float("nan"))
+            dtg = probes.get(f"{fname}_debris_to_goal_r2", float("nan"))
+            table += f"| {fname} | {ret:.3f} | {dtg:.3f} |\n"
+    with atomic_write(out / "table.md") as f:
+        f.write(table.encode())
+    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    write_json(out / "summary.json", summary)
+    return {"summary": summary, "table": table, "probes": probes}
+
+
+def read_metrics(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a metrics CSV (for tests and notebooks)."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+__all__ = ["ARMS", "ArmSpec", "SwapConfig", "register_arm", "run_embodiment_swap"]

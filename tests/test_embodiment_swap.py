@@ -1,0 +1,130 @@
+"""The embodiment-swap experiment: the smoke config end to end, caching and resume, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_icvf.experiments import embodiment_swap as es
+
+SMOKE = Path(__file__).resolve().parents[1] / "zoo_configs" / "experiments" / "embodiment_swap_smoke.yml"
+
+
+def _smoke(tmp_path: Path) -> es.SwapConfig:
+    values = yaml.safe_load(SMOKE.read_text())
+    values["cache_dir"] = str(tmp_path / "cache")
+    return es.SwapConfig.from_dict(values)
+
+
+def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    out = tmp_path / "out"
+    result = es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    for name in ("config.yaml", "metrics.csv", "table.md", "summary.json", "learning_curves.png",
+                 "vzz_expert_episode.png", "probes.json"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    for arm in cfg.arms:
+        assert summary[f"gripper/{arm}/n_seeds"] == len(cfg.seeds)
+        assert 0.0 <= summary[f"gripper/{arm}/mean"] <= 1.0
+        assert summary[f"gripper/{arm}/std"] >= 0.0
+    rows = es.read_metrics(out / "metrics.csv")
+    evals = cfg.downstream.steps // cfg.downstream.eval_interval
+    assert len(rows) == len(cfg.seeds) * len(cfg.arms) * evals
+    assert {r["arm"] for r in rows} == set(cfg.arms)
+    assert "| icvf_cross |" in result["table"] and "raw_state" in result["table"]
+    # the labelled subsample has the configured size; the oracle uses every Gripper transition
+    runs = {p.stem: json.loads(p.read_text()) for p in (out / "runs").glob("*.json")}
+    assert runs["none-s0"]["labelled"] == cfg.downstream.transitions
+    assert runs["oracle-s0"]["labelled"] > cfg.downstream.transitions
+    # a second run recomputes nothing: the unit files and checkpoints stay as they were
+    stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.pt")]}
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+    # an interrupted run (one unit lost) recomputes only that unit
+    (out / "runs" / "none-s1.json").unlink()
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert (out / "runs" / "none-s1.json").is_file()
+    assert (out / "runs" / "none-s0.json").stat().st_mtime_ns == stamps[out / "runs" / "none-s0.json"]
+
+
+def test_cache_keys_follow_the_config(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    other = _smoke(tmp_path)
+    other.downstream.alpha = 1.0
+    assert es.unit_key(cfg, "icvf_cross", 0) != es.unit_key(other, "icvf_cross", 0)
+    assert es.unit_key(cfg, "none", 0) != es.unit_key(cfg, "none", 1)
+    other.pretrain.steps += 1
+    assert es.pretrain_path(cfg, "icvf_same", 0) != es.pretrain_path(other, "icvf_same", 0)
+    spec = es.collect_specs(cfg.data, "Gripper")[0]
+    changed = dict(spec, noise_std=0.5)
+    assert es.data_path(tmp_path, spec) != es.data_path(tmp_path, changed)
+
+
+def test_collect_specs_split_frames_by_fraction() -> None:
+    cfg = es.DataConfig(frames=3000, expert_fraction=1 / 3)
+    expert, noisy = es.collect_specs(cfg, "Gripper")
+    assert (expert["policy"], noisy["policy"]) == ("reactive", "reactive_noisy")
+    assert expert["episodes"] * 100 == 1000 and noisy["episodes"] * 100 == 2000
+    long_expert, long_noisy = es.collect_specs(cfg, "Longstick")  # 50-step episodes: twice as many
+    assert (long_expert["policy"], long_expert["episodes"]) == ("expert", 20)
+    assert len({s["seed"] for s in es.collect_specs(cfg, "Gripper") + es.collect_specs(cfg, "Longstick")}) == 4
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"arms": ["none", "vip_typo"]}, "unknown arm 'vip_typo'; valid: none, icvf_same"),
+        ({"colour": 1}, "unknown experiment config keys ['colour']"),
+        ({"downstream": {"mode": "melted"}}, "unknown mode 'melted'"),
+        ({"downstream": {"lr": 1}}, "unknown downstream keys ['lr']"),
+        ({"downstream": {"arm_settings": {"icvf_cross": {"modes": "frozen"}}}}, "unknown arm_settings keys"),
+        ({"data": {"experts": {"Robot": "reactive"}}}, "unknown embodiment in data.experts 'Robot'"),
+        ({"seeds": []}, "seeds must name at least one seed"),
+    ],
+)
+def test_bad_config_is_a_clear_error(values: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]").replace("(", r"\(")):
+        es.SwapConfig.from_dict(values)
+
+
+def test_missing_config_file(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        es.SwapConfig.from_yaml(tmp_path / "nope.yml")
+
+
+def test_dataset_layout_must_match_the_env() -> None:
+    from sb3_icvf.collect import SweepCollectConfig, collect_sweep_episodes, episodes_to_offline
+
+    cfg = SweepCollectConfig(embodiment="Gripper", policy="random", episodes=1, state_layout="native")
+    eps, meta, env = collect_sweep_episodes(cfg)
+    data = episodes_to_offline(eps, env.action_space, meta)
+    stick = es.make_env(es.DataConfig(state_layout="native"))  # the Gripper's native 17 floats fit
+    es.check_layout(data, stick, "ok")
+    cfg = SweepCollectConfig(embodiment="Shortstick", policy="random", episodes=1, state_layout="native")
+    eps, meta, env = collect_sweep_episodes(cfg)
+    sticks = episodes_to_offline(eps, env.action_space, meta)
+    with pytest.raises(ValueError, match=r"shape \(16,\) do not match the env's \(17,\)"):
+        es.check_layout(sticks, stick, "labelled data")
+
+
+def test_register_arm_rejects_duplicates_and_bad_specs() -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        es.register_arm("none", es.ArmSpec(None, "subsample"))
+    with pytest.raises(ValueError, match="bad arm spec"):
+        es.register_arm("new_arm", es.ArmSpec(None, "everything"))
+
+
+def test_discounted_returns_restart_at_episode_ends() -> None:
+    from sb3_icvf.data.offline import OfflineDataset
+
+    obs = np.zeros((7, 2), np.float32)
+    ends = np.zeros(7, bool)
+    ends[[2, 6]] = True
+    data = OfflineDataset.from_arrays(obs, np.zeros((5, 1), np.float32), np.array([0, 1, 1, 0, 1], np.float32),
+                                      np.zeros(5, bool), np.array([0, 1, 0, 0, 1], bool), episode_ends=ends)
+    np.testing.assert_allclose(es.discounted_returns(data, 0.5), [0.5, 1.0, 0.25, 0.5, 1.0])

@@ -1,0 +1,214 @@
+"""rl_zoo3 runs of the offline learners: train / enjoy / plots through rl_zoo3's own scripts, recipes, errors."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_icvf.zoo import RECIPES, Recipe, ZooConfigError, ZooDataNotFoundError, load_offline_dataset, main
+from sb3_icvf.zoo.algos import ZooIQL, algorithm_keys, representation_settings
+from sb3_icvf.zoo.datasets import CACHE_ENV, parse_data_spec
+
+SWEEP = "SweepToTop-Gripper-State-Allo-TestLayout-v0"
+TINY_SWEEP = "recipe:sweep/gripper-state-mixed?expert=2&noisy=2"
+
+
+def write_conf(path: Path, env_id: str, **section) -> str:
+    path.write_text(yaml.safe_dump({env_id: section}))
+    return str(path)
+
+
+def iql_section(**extra) -> dict:
+    return {"n_timesteps": 50, "policy": "MlpPolicy", "dataset": TINY_SWEEP, "batch_size": 32,
+            "policy_kwargs": "dict(net_arch=[32, 32])", **extra}
+
+
+@pytest.fixture(scope="module")
+def zoo(tmp_path_factory):
+    """A private data cache, a headless matplotlib, and one tiny IQL zoo run with evaluations."""
+    pytest.importorskip("rl_zoo3")
+    pytest.importorskip("pymunk")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    root = tmp_path_factory.mktemp("zoo")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(CACHE_ENV, str(root / "cache"))
+        conf = write_conf(root / "iql.yml", SWEEP, **iql_section())
+        logs = root / "logs"
+        main(["train", "--algo", "iql", "--env", SWEEP, "-conf", conf, "-n", "50", "-f", str(logs),
+              "--eval-freq", "25", "--eval-episodes", "2", "--seed", "0", "--verbose", "0"])
+        yield {"root": root, "logs": logs, "conf": conf, "run": logs / "iql" / f"{SWEEP}_1"}
+
+
+def test_train_writes_a_zoo_run(zoo):
+    run = zoo["run"]
+    assert (run / f"{SWEEP}.zip").is_file()
+    assert (run / "best_model.zip").is_file()
+    evals = np.load(run / "evaluations.npz")
+    assert list(evals["timesteps"]) == [25, 50] and evals["results"].shape == (2, 2)
+    saved = yaml.load((run / SWEEP / "config.yml").read_text(), Loader=yaml.UnsafeLoader)  # as rl_zoo3 reads it
+    assert saved["dataset"] == TINY_SWEEP and saved["n_timesteps"] == 50
+    rows = (run / "evaluation_0.monitor.csv").read_text().strip().splitlines()
+    assert len(rows) == 2 + 4  # header, column names, 2 evaluations x 2 episodes
+    assert len(list(Path(zoo["root"], "cache").glob("*.npz"))) == 1
+
+
+def test_zip_loads_without_the_dataset(zoo):
+    from sb3_icvf.algos import IQL
+
+    model = IQL.load(zoo["run"] / f"{SWEEP}.zip")
+    assert model.dataset is None
+    action, _ = model.predict(np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True)
+    assert action.shape == model.action_space.shape
+
+
+def test_enjoy_and_plots(zoo, capsys):
+    logs = str(zoo["logs"])
+    main(["enjoy", "--algo", "iql", "--env", SWEEP, "-f", logs, "--no-render", "-n", "20"])
+    out = zoo["root"] / "plots"
+    main(["all_plots", "-a", "iql", "-e", SWEEP, "-f", logs, "--no-display", "-o", str(out)])
+    results = pickle.loads(out.with_suffix(".pkl").read_bytes())
+    curve = results[SWEEP][f"IQL-{logs}"]
+    assert list(curve["timesteps"]) == [25, 50]
+    main(["plot_train", "-a", "iql", "-e", SWEEP, "-f", logs, "-x", "episodes", "-w", "1"])
+    assert "evaluation episodes" in capsys.readouterr().out
+
+
+def test_continue_training_reattaches_the_dataset(zoo):
+    main(["train", "--algo", "iql", "--env", SWEEP, "-conf", zoo["conf"], "-n", "10", "-f", str(zoo["logs"]),
+          "-i", str(zoo["run"] / f"{SWEEP}.zip"), "--eval-freq", "-1", "--verbose", "0"])
+    assert (zoo["logs"] / "iql" / f"{SWEEP}_2" / f"{SWEEP}.zip").is_file()
+
+
+def test_cql_qrdqn_on_cartpole(zoo):
+    conf = write_conf(zoo["root"] / "cql.yml", "CartPole-v1", n_timesteps=30, policy="MlpPolicy",
+                      dataset="recipe:cartpole/scripted?transitions=300", batch_size=32, target_update_interval=10,
+                      policy_kwargs="dict(n_quantiles=5, net_arch=[16])")
+    main(["train", "--algo", "cql_qrdqn", "--env", "CartPole-v1", "-conf", conf, "-f", str(zoo["logs"]),
+          "--eval-freq", "15", "--eval-episodes", "1", "--seed", "0", "--verbose", "0"])
+    run = zoo["logs"] / "cql_qrdqn" / "CartPole-v1_1"
+    assert (run / "CartPole-v1.zip").is_file() and (run / "evaluations.npz").is_file()
+    main(["enjoy", "--algo", "cql_qrdqn", "--env", "CartPole-v1", "-f", str(zoo["logs"]), "--no-render", "-n", "10"])
+
+
+def test_pretrain_then_iql_on_the_checkpoint(zoo):
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.extractor import ICVFFeaturesExtractor
+
+    icvf_conf = write_conf(zoo["root"] / "icvf.yml", SWEEP, n_timesteps=20, dataset=TINY_SWEEP, hidden_dims=[16, 16],
+                           batch_size=32, ensemble_size=1)
+    main(["pretrain", "--env", SWEEP, "-conf", icvf_conf, "-f", str(zoo["logs"]), "--verbose", "0"])
+    ckpt = zoo["logs"] / "icvf" / f"{SWEEP}_1" / "icvf.pt"
+    assert ckpt.is_file() and (ckpt.parent / "config.yml").is_file()
+    conf = write_conf(zoo["root"] / "iql_icvf.yml", SWEEP,
+                      **iql_section(checkpoint=str(ckpt), representation_mode="regularised", alpha=1.0))
+    main(["train", "--algo", "iql", "--env", SWEEP, "-conf", conf, "-n", "5", "-f", str(zoo["root"] / "logs_icvf"),
+          "--eval-freq", "-1", "--verbose", "0"])
+    model = IQL.load(zoo["root"] / "logs_icvf" / "iql" / f"{SWEEP}_1" / f"{SWEEP}.zip")
+    assert isinstance(model.policy.vf_features_extractor, ICVFFeaturesExtractor)
+    assert model.representation_alpha == 1.0 and not model.policy.vf_features_extractor.freeze
+
+
+@pytest.mark.parametrize(
+    ("section", "error", "match"),
+    [
+        ({"learning_rat": 1e-3}, ZooConfigError, r"unknown key\(s\) \['learning_rat'\].*valid keys: \[.*'learning_rate'"),
+        ({"dataset": "recipe:sweep/nope"}, ZooConfigError, r"unknown recipe 'sweep/nope'; valid recipes: \[.*'cartpole/scripted'"),
+        ({"dataset": "recipe:cartpole/scripted?episodes=3"}, ZooConfigError, r"unknown parameter.*valid: \['epsilon'"),
+        ({"dataset": "no/such/data.npz"}, ZooDataNotFoundError, r"dataset file no/such/data.npz not found"),
+        ({"alpha": 3.0}, ZooConfigError, r"\['alpha'\] need a checkpoint"),
+        ({"checkpoint": "x.pt", "representation_mode": "melted"}, ZooConfigError, r"unknown representation_mode 'melted'; valid"),
+        ({"normalize": True}, ZooConfigError, r"normalize is not supported"),
+        ({"seed": 3}, ZooConfigError, r"\['seed'\] come from rl_zoo3's command line"),
+    ],
+)
+def test_bad_config_fails_before_the_run(zoo, tmp_path, section, error, match):
+    conf = write_conf(tmp_path / "bad.yml", SWEEP, **iql_section(**section))
+    logs = tmp_path / "logs"
+    with pytest.raises(error, match=match):
+        main(["train", "--algo", "iql", "--env", SWEEP, "-conf", conf, "-n", "5", "-f", str(logs)])
+    assert not logs.exists()  # checked before rl_zoo3 made a run folder
+
+
+def test_missing_checkpoint_and_section(zoo, tmp_path):
+    conf = write_conf(tmp_path / "c.yml", SWEEP, **iql_section(checkpoint=str(tmp_path / "none.pt")))
+    with pytest.raises(ZooDataNotFoundError, match=r"checkpoint .*none.pt not found.*sb3_icvf.zoo pretrain"):
+        main(["train", "--algo", "iql", "--env", SWEEP, "-conf", conf, "-n", "5", "-f", str(tmp_path)])
+    with pytest.raises(ZooConfigError, match=r"no section for CartPole-v1.*sections: \['SweepToTop"):
+        main(["train", "--algo", "iql", "--env", "CartPole-v1", "-conf", conf, "-n", "5", "-f", str(tmp_path)])
+
+
+def test_missing_rl_zoo3_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "rl_zoo3", None)  # import rl_zoo3 now raises ImportError
+    with pytest.raises(ImportError, match=r"pip install sb3-icvf\[zoo\]"):
+        main(["train", "--algo", "iql", "--env", SWEEP])
+
+
+def test_module_entry_point_reports_errors_in_one_line():
+    proc = subprocess.run([sys.executable, "-m", "sb3_icvf.zoo", "trian"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "error: unknown command 'trian'; valid: ['train', 'enjoy', 'plot_train', 'all_plots', 'plot_from_file', "
+        "'pretrain', 'recipes']"
+    ]
+
+
+def test_representation_modes(tmp_path):
+    ckpt = tmp_path / "icvf.pt"
+    ckpt.write_bytes(b"")
+    frozen, a0 = representation_settings(str(ckpt), None, None, None, {"net_arch": [8]})
+    assert frozen["features_extractor_kwargs"] == {"checkpoint": str(ckpt), "freeze": True} and a0 == 0.0
+    assert frozen["net_arch"] == [8]
+    tuned, a1 = representation_settings(str(ckpt), "finetuned", None, None, {})
+    assert tuned["features_extractor_kwargs"]["freeze"] is False and a1 == 0.0
+    _, a2 = representation_settings(str(ckpt), "regularized", None, None, {})
+    assert a2 == 10.0
+    with pytest.raises(ZooConfigError, match="apply only to representation_mode: regularised"):
+        representation_settings(str(ckpt), "frozen", 5.0, None, {})
+    with pytest.raises(ZooConfigError, match="remove features_extractor_class"):
+        representation_settings(str(ckpt), "frozen", None, None, {"features_extractor_class": object})
+
+
+def test_algorithm_keys():
+    keys = algorithm_keys(ZooIQL)
+    assert {"policy", "learning_rate", "expectile", "policy_kwargs"} <= set(keys)
+    assert not {"dataset", "seed", "buffer_size", "representation_alpha"} & set(keys)
+
+
+def test_recipes_are_keyed_cached_and_made_once(tmp_path, monkeypatch):
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    calls = []
+
+    def build(transitions: int, seed: int):
+        from sb3_icvf.experiments.offline_sanity import cartpole_controller, collect
+
+        calls.append(transitions)
+        return collect("CartPole-v1", cartpole_controller(0.5), transitions, seed)[0]
+
+    monkeypatch.setitem(RECIPES, "test/tiny", Recipe("test/tiny", "CartPole-v1", "tiny", build, {"transitions": 50, "seed": 0}))
+    a = load_offline_dataset("recipe:test/tiny", verbose=0)
+    b = load_offline_dataset({"recipe": "test/tiny", "transitions": 50}, verbose=0)
+    c = load_offline_dataset("recipe:test/tiny?transitions=60", verbose=0)
+    assert calls == [50, 60] and len(a) == len(b) and len(c) >= 60
+    assert a.metadata["recipe"] == "test/tiny" and a.metadata["recipe_params"] == {"transitions": 50, "seed": 0}
+    assert len(list(tmp_path.glob("test__tiny-v1-*.npz"))) == 2 and not list(tmp_path.glob(".*tmp"))
+    with pytest.raises(ZooConfigError, match="parameter 'transitions' must be a int"):
+        parse_data_spec("recipe:test/tiny?transitions=1.5")
+
+
+def test_recipe_env_ids_are_registered(capsys):
+    pytest.importorskip("pymunk")
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+
+    assert {r.env_id for r in RECIPES.values()} <= set(gym.envs.registry)
+    assert main(["recipes"]) == 0
+    assert f"recipe:sweep/gripper-state-mixed  [{SWEEP}]  expert=30 noisy=60" in capsys.readouterr().out
