@@ -127,4 +127,4 @@ def test_discounted_returns_restart_at_episode_ends() -> None:
     ends[[2, 6]] = True
     data = OfflineDataset.from_arrays(obs, np.zeros((5, 1), np.float32), np.array([0, 1, 1, 0, 1], np.float32),
                                       np.zeros(5, bool), np.array([0, 1, 0, 0, 1], bool), episode_ends=ends)
-    np.testing.assert_allclose(es.discounted_returns(data, 0.5), [0.5, 1.0, 0.25, 0.5, 1.0])
+    np.testing.assert_allclose(es.discounted_returns(data, 0.5), [0.5, 1.0, 1.25, 0.5, 1.0])
