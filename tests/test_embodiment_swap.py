@@ -108,7 +108,7 @@ def test_dataset_layout_must_match_the_env() -> None:
     cfg = SweepCollectConfig(embodiment="Shortstick", policy="random", episodes=1, state_layout="native")
     eps, meta, env = collect_sweep_episodes(cfg)
     sticks = episodes_to_offline(eps, env.action_space, meta)
-    with pytest.raises(ValueError, match=r"shape \(16,\) do not match the env's \(17,\)"):
+    with pytest.raises(ValueError, match=r"(?s)do not fit the env.*\(16,\), float32"):
         es.check_layout(sticks, stick, "labelled data")
 
 
@@ -128,3 +128,20 @@ def test_discounted_returns_restart_at_episode_ends() -> None:
     data = OfflineDataset.from_arrays(obs, np.zeros((5, 1), np.float32), np.array([0, 1, 1, 0, 1], np.float32),
                                       np.zeros(5, bool), np.array([0, 1, 0, 0, 1], bool), episode_ends=ends)
     np.testing.assert_allclose(es.discounted_returns(data, 0.5), [0.5, 1.0, 1.25, 0.5, 1.0])
+
+
+def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path) -> None:
+    """The GPU-sized Pixels config, shrunk to a few steps: frames, IMPALA ICVF, CNN IQL and the report run."""
+    values = yaml.safe_load((SMOKE.parent / "embodiment_swap_pixels.yml").read_text())
+    values.update(cache_dir=str(tmp_path / "cache"), seeds=[0], arms=["none", "icvf_cross"], workers=1)
+    values["data"].update(frames=300)
+    values["pretrain"].update(steps=3, icvf={"augmentation": {"pad": 4}, "batch_size": 8})
+    values["downstream"].update(transitions=100, steps=4, eval_interval=2, eval_episodes=1,
+                                net_arch=[16], iql={"batch_size": 8})
+    cfg = es.SwapConfig.from_dict(values)
+    out = tmp_path / "out"
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["gripper/icvf_cross/n_seeds"] == 1 and summary["gripper/none/n_seeds"] == 1
+    data = es.load_embodiment(tmp_path / "cache", cfg.data, "Gripper")[1]
+    assert data.observations.dtype == np.uint8  # frames stored once, as uint8

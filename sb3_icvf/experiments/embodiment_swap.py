@@ -170,7 +170,7 @@ class SwapConfig:
     downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
     cache_dir: str = "results/cache/embodiment_swap"
     workers: int = 1
-    probe_episodes: int = 200  # Gripper episodes of the linear return probes
+    probe_episodes: int = 500  # Gripper episodes (evenly spread) of the linear probes, a fifth held out
 
     def __post_init__(self) -> None:
         for arm in self.arms:
@@ -279,11 +279,10 @@ def load_embodiment(cache: Path, cfg: DataConfig, embodiment: str) -> tuple[Offl
 
 def check_layout(data: OfflineDataset, env: Any, what: str) -> None:
     """A clear error when a dataset's observations do not fit the env (e.g. another state layout)."""
-    if data.observation_space.shape != env.observation_space.shape:
-        raise ValueError(
-            f"{what}: observations of shape {data.observation_space.shape} do not match the env's "
-            f"{env.observation_space.shape} (another obs type or state layout?)"
-        )
+    try:
+        data.check_spaces(env)
+    except ValueError as err:
+        raise ValueError(f"{what} do not fit the env (another obs type or state layout?): {err}") from None
 
 
 # ----------------------------------------------------------------------------------- pretraining
@@ -475,28 +474,28 @@ def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
 
 def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
-    import torch as th
 
     from sb3_icvf.icvf import ICVF
 
     _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
-    obs = mixed.get(np.arange(len(mixed)))["observations"].reshape(len(mixed), -1).astype(np.float64)
-    targets = {"return": discounted_returns(mixed, 0.99)}
+    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
+    every = max(1, (int(ep[-1]) + 1) // max(1, cfg.probe_episodes))  # about probe_episodes episodes, evenly
+    keep = np.flatnonzero(ep % every == 0)
+    raw = mixed.get(keep)["observations"]
+    obs = raw.reshape(len(keep), -1).astype(np.float64)
+    targets = {"return": discounted_returns(mixed, 0.99)[keep]}
     if cfg.data.obs == "State":
         targets["debris_to_goal"] = obs[:, 13:16].sum(1)
-    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
-    test = ep % 5 == 0
+    test = (ep[keep] // every) % 5 == 0  # every fifth kept episode is held out
     feats: dict[str, np.ndarray] = {}
     if cfg.data.obs == "State":
         feats["raw_state"] = obs
     first = next(iter(ckpts.values()), None)
-    raw = mixed.get(np.arange(len(mixed)))["observations"]
     if first is not None:
         rand = ICVF(None, ICVF.load(first).config, observation_space=mixed.observation_space, seed=12345, device="cpu")
         feats["random_init"] = rand.representation(raw)
     for arm, path in ckpts.items():
         feats[arm] = ICVF.load(path, device="cpu").representation(raw)
-    th.set_num_threads(th.get_num_threads())
     out: dict[str, float] = {}
     for fname, x in feats.items():
         x = np.asarray(x, dtype=np.float64)
@@ -532,6 +531,8 @@ def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
         done = term or trunc
     env.close()
     traj = np.stack(frames)
+    if traj.ndim == 4:  # HWC frames from the env; the networks read CHW
+        traj = np.ascontiguousarray(traj.transpose(0, 3, 1, 2))
     picks = sorted({len(traj) // 3, 2 * len(traj) // 3, len(traj) - 1})
     fig, axes = plt.subplots(1, len(ckpts) + 1, figsize=(4.2 * (len(ckpts) + 1), 3.2), squeeze=False)
     for ax, (arm, ckpt) in zip(axes[0], ckpts.items(), strict=False):
