@@ -85,6 +85,9 @@ def test_collect_specs_split_frames_by_fraction() -> None:
         ({"downstream": {"arm_settings": {"icvf_cross": {"modes": "frozen"}}}}, "unknown arm_settings keys"),
         ({"data": {"experts": {"Robot": "reactive"}}}, "unknown embodiment in data.experts 'Robot'"),
         ({"seeds": []}, "seeds must name at least one seed"),
+        ({"data": {"obs": "Depth"}}, "unknown obs 'Depth'; valid: Pixels, State"),
+        ({"data": {"variant": "Hard"}}, "unknown variant 'Hard'"),
+        ({"data": {"state_layout": "padded"}}, "unknown state_layout 'padded'; valid: native, shared"),
     ],
 )
 def test_bad_config_is_a_clear_error(values: dict, message: str) -> None:

@@ -56,5 +56,6 @@ def test_eval_script_smoke(tmp_path) -> None:
     out = tmp_path / "scores.json"
     eval_experts.main(["--episodes", "2", "--json", str(out)])
     scores = json.loads(out.read_text())
-    assert set(scores) == {f"{name.lower()}_eval_score" for name in EMBODIMENT_NAMES}
+    reactive = {"gripper_reactive_eval_score", "shortstick_reactive_eval_score"}
+    assert set(scores) == {f"{name.lower()}_eval_score" for name in EMBODIMENT_NAMES} | reactive
     assert all(0.0 <= v <= 1.0 for v in scores.values())

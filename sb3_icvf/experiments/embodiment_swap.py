@@ -107,6 +107,11 @@ class DataConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        from envs.sweep.ids import OBS_TYPES, STATE_LAYOUTS, VARIANTS
+
+        _choice(self.obs, OBS_TYPES, "obs")
+        _choice(self.variant, VARIANTS, "variant")
+        _choice(self.state_layout, STATE_LAYOUTS, "state_layout")
         if not 0.0 < float(self.expert_fraction) <= 1.0:
             raise ValueError(f"expert_fraction must lie in (0, 1], got {self.expert_fraction}")
         if int(self.frames) <= 0:
@@ -138,7 +143,7 @@ class DownstreamConfig:
     mode: str = "regularised"
     placement: str = "shared"
     alpha: float = 10.0
-    net_arch: list = field(default_factory=lambda: [256, 256])
+    net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf
     iql: dict = field(default_factory=dict)  # IQL keyword arguments (expectile, temperature, ...)
     #: per-arm overrides of mode / placement / alpha, e.g. {icvf_cross: {mode: frozen}}
     arm_settings: dict = field(default_factory=dict)
@@ -415,7 +420,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     data = labelled_data(cfg, arm, seed)
     check_layout(data, env, f"labelled data of arm {arm!r}")
     setting = arm_setting(dcfg, arm)
-    policy_kwargs: dict[str, Any] = {"net_arch": list(dcfg.net_arch)}
+    net_arch = dict(dcfg.net_arch) if isinstance(dcfg.net_arch, dict) else list(dcfg.net_arch)
+    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
     extra: dict[str, Any] = {}
     iql_kwargs = dict(dcfg.iql)
     if spec.learner == "bc":

@@ -23,4 +23,4 @@ downstream:
   mode: regularised
   placement: shared
   alpha: 10.0
-  net_arch: [64, 64]
+  net_arch: {pi: [64, 64], qf: [64, 64], vf: [64, 64]}
