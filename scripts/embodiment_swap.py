@@ -1,6 +1,7 @@
 """Embodiment swap: pre-train on other bodies' passive frames, learn the Gripper offline; see
 `sb3_icvf.experiments.embodiment_swap`. Usage:
-`python scripts/embodiment_swap.py --config zoo_configs/experiments/embodiment_swap_state.yml [--out DIR]`."""
+`python scripts/embodiment_swap.py --config zoo_configs/experiments/embodiment_swap_state.yml [--out DIR]
+[--set downstream.alpha=1 --set seeds=[100,101] --set name=my_variant]` (dotted keys, YAML values)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,27 @@ import argparse
 import sys
 from pathlib import Path
 
+import yaml
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sb3_icvf.experiments.embodiment_swap import SwapConfig, run_embodiment_swap  # noqa: E402
+
+
+def apply_overrides(values: dict, overrides: list[str]) -> dict:
+    """Set ``a.b=value`` entries (values parsed as YAML) in the nested config dict; unknown keys fail later."""
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set needs KEY=VALUE, got {item!r}")
+        *parents, leaf = key.split(".")
+        node = values
+        for p in parents:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SystemExit(f"--set {key}: {p!r} is not a section")
+        node[leaf] = yaml.safe_load(raw)
+    return values
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,8 +37,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", required=True, help="experiment YAML (zoo_configs/experiments/embodiment_swap_*.yml)")
     parser.add_argument("--out", default=None, help="results folder (default results/<name>)")
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (overrides the config)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
     args = parser.parse_args(argv)
-    cfg = SwapConfig.from_yaml(args.config)
+    path = Path(args.config)
+    if not path.is_file():
+        parser.error(f"config {path} does not exist")
+    cfg = SwapConfig.from_dict(apply_overrides(yaml.safe_load(path.read_text()) or {}, args.set))
     if args.workers is not None:
         cfg.workers = args.workers
     out = args.out or f"results/{cfg.name}"
