@@ -164,3 +164,34 @@ def test_script_overrides_and_missing_config(tmp_path: Path) -> None:
         es.SwapConfig.from_dict(script.apply_overrides({}, ["downstream.alfa=1"]))
     with pytest.raises(SystemExit):
         script.main(["--config", str(tmp_path / "missing.yml")])
+
+
+def test_a_stopped_unit_resumes_from_its_last_evaluation(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    values = yaml.safe_load(SMOKE.read_text())
+    values.update(cache_dir=str(tmp_path / "cache"), seeds=[0], arms=["icvf_cross"])
+    values["data"].update(frames=1000)
+    values["downstream"].update(steps=40, eval_interval=20, eval_episodes=1, transitions=200)
+    cfg = es.SwapConfig.from_dict(values)
+    cfg_dict = cfg.to_dict()
+    es.collect_one(tmp_path / "cache", es.collect_specs(cfg.data, "Gripper")[0])
+    for body in es.ARMS["icvf_cross"].passive + ("Gripper",):
+        for spec in es.collect_specs(cfg.data, body):
+            es.collect_one(tmp_path / "cache", spec)
+    es.pretrain_one(cfg_dict, "icvf_cross", 0)
+    calls = []
+    real = es.evaluate
+
+    def stop_after_first(model, c):  # the first evaluation works; the second "kills" the run
+        calls.append(model.num_timesteps)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(model, c)
+
+    monkeypatch.setattr(es, "evaluate", stop_after_first)
+    with pytest.raises(KeyboardInterrupt):
+        es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
+    assert list((tmp_path / "cache" / "iql").glob("*.zip"))  # the checkpoint of step 20
+    monkeypatch.setattr(es, "evaluate", real)
+    result = es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
+    assert [r["step"] for r in result["rows"]] == [20, 40]
+    assert not list((tmp_path / "cache" / "iql").glob("*.zip"))  # removed once the unit finished

@@ -24,6 +24,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -441,10 +442,20 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
             passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
             extra = {"passive_dataset": passive, "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
-    model = IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
-                **iql_kwargs, **extra)
+    # the model is saved (atomically) at every evaluation; a stopped unit resumes from the last one
+    partial = Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{key}.zip"
+    partial_rows = partial.with_suffix(".json")
     rows: list[dict[str, Any]] = []
-    t0 = time.perf_counter()
+    if partial.exists() and partial_rows.exists():
+        model = IQL.load(partial, env=env, device="cpu")
+        model.set_dataset(data)
+        if extra:
+            model.set_passive_dataset(extra["passive_dataset"], extra["representation_alpha"])
+        rows = json.loads(partial_rows.read_text())["rows"]
+    else:
+        model = IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
+                    **iql_kwargs, **extra)
+    t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
 
     class _Eval(BaseCallback):
         def _on_step(self) -> bool:
@@ -452,9 +463,17 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
                 mean, std = evaluate(self.model, cfg)
                 rows.append({"seed": seed, "arm": arm, "step": self.num_timesteps, "eval_score": mean,
                              "eval_score_std": std, "seconds": round(time.perf_counter() - t0, 1)})
+                if self.num_timesteps < dcfg.steps:
+                    tmp = partial.with_name(partial.stem + ".tmp.zip")
+                    tmp.parent.mkdir(parents=True, exist_ok=True)
+                    self.model.save(tmp)
+                    os.replace(tmp, partial)
+                    write_json(partial_rows, {"key": key, "rows": rows})
             return True
 
-    model.learn(dcfg.steps, callback=_Eval())
+    remaining = dcfg.steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
     if not rows or rows[-1]["step"] != dcfg.steps:
         mean, std = evaluate(model, cfg)
         rows.append({"seed": seed, "arm": arm, "step": dcfg.steps, "eval_score": mean, "eval_score_std": std,
@@ -463,6 +482,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
               "final": rows[-1]["eval_score"], "rows": rows}
     write_json(path, result)
+    partial.unlink(missing_ok=True)
+    partial_rows.unlink(missing_ok=True)
     return result
 
 
