@@ -343,17 +343,12 @@ def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
 
 
 def make_env(cfg: DataConfig) -> Any:
-    import gymnasium as gym
+    """The Gripper's evaluation env, in the data's observation type, variant and layout."""
+    from sb3_icvf.collect import SweepCollectConfig, make_sweep_env
 
-    import envs  # noqa: F401  (registers the ids)
-    from envs.sweep import env_id
-
-    kwargs: dict[str, Any] = {"disable_env_checker": True}
-    if cfg.obs == "Pixels":
-        kwargs["render_size"] = cfg.render_size
-    else:
-        kwargs["state_layout"] = cfg.state_layout
-    return gym.make(env_id(TARGET, cfg.obs, "Allo", cfg.variant), **kwargs)
+    collect = SweepCollectConfig(embodiment=TARGET, obs=cfg.obs, variant=cfg.variant,
+                                 render_size=cfg.render_size, state_layout=cfg.state_layout)
+    return make_sweep_env(collect.validated())
 
 
 def evaluate(model: Any, cfg: SwapConfig) -> tuple[float, float]:

@@ -277,28 +277,28 @@ def build_recipe(recipe: Recipe, params: Mapping[str, Any], *, verbose: int = 1)
     return path
 
 
+def _load(cls: Any, value: Any, key: str, verbose: int) -> Any:
+    """``cls`` (OfflineDataset or PassiveDataset) read from what a config entry names."""
+    spec = parse_data_spec(value, key)
+    if spec.kind == "recipe":
+        return cls.from_npz(build_recipe(RECIPES[spec.target], spec.params, verbose=verbose))
+    if spec.kind == "npz":
+        return cls.from_npz(spec.target)
+    return _open_minari_checked(spec, key, cls.from_minari)
+
+
 def load_offline_dataset(value: Any, key: str = "dataset", *, verbose: int = 1) -> Any:
     """The :class:`~sb3_icvf.data.OfflineDataset` a config entry names (a recipe is made on first use)."""
     from sb3_icvf.data import OfflineDataset
 
-    spec = parse_data_spec(value, key)
-    if spec.kind == "recipe":
-        return OfflineDataset.from_npz(build_recipe(RECIPES[spec.target], spec.params, verbose=verbose))
-    if spec.kind == "npz":
-        return OfflineDataset.from_npz(spec.target)
-    return _open_minari_checked(spec, key, OfflineDataset.from_minari)
+    return _load(OfflineDataset, value, key, verbose)
 
 
 def load_passive_dataset(value: Any, key: str = "passive_dataset", *, verbose: int = 1) -> Any:
     """The :class:`~sb3_icvf.data.PassiveDataset` a config entry names (observations only)."""
     from sb3_icvf.data import PassiveDataset
 
-    spec = parse_data_spec(value, key)
-    if spec.kind == "recipe":
-        return PassiveDataset.from_npz(build_recipe(RECIPES[spec.target], spec.params, verbose=verbose))
-    if spec.kind == "npz":
-        return PassiveDataset.from_npz(spec.target)
-    return _open_minari_checked(spec, key, PassiveDataset.from_minari)
+    return _load(PassiveDataset, value, key, verbose)
 
 
 def describe_recipes() -> str:
