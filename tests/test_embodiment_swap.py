@@ -33,14 +33,19 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
         assert 0.0 <= summary[f"gripper/{arm}/mean"] <= 1.0
         assert summary[f"gripper/{arm}/std"] >= 0.0
     rows = es.read_metrics(out / "metrics.csv")
-    evals = cfg.downstream.steps // cfg.downstream.eval_interval
-    assert len(rows) == len(cfg.seeds) * len(cfg.arms) * evals
+    evals = sum(es.arm_setting(cfg.downstream, a)["steps"] // cfg.downstream.eval_interval for a in cfg.arms)
+    assert len(rows) == len(cfg.seeds) * evals
+    assert max(int(r["step"]) for r in rows if r["arm"] == "bc_expert") == 600  # a per-arm step count
+    # a variant arm reuses its source's pre-training and gets its own setting
+    assert es.pretrain_path(cfg, "icvf_cross_frozen", 0) == es.pretrain_path(cfg, "icvf_cross", 0)
     assert {r["arm"] for r in rows} == set(cfg.arms)
     assert "| icvf_cross |" in result["table"] and "raw_state" in result["table"]
     # the labelled subsample has the configured size; the oracle uses every Gripper transition
     runs = {p.stem: json.loads(p.read_text()) for p in (out / "runs").glob("*.json")}
     assert runs["none-s0"]["labelled"] == cfg.downstream.transitions
     assert runs["oracle-s0"]["labelled"] > cfg.downstream.transitions
+    assert runs["icvf_cross_frozen-s0"]["setting"]["mode"] == "frozen"
+    assert runs["icvf_cross-s0"]["setting"]["mode"] == "regularised"
     # a second run recomputes nothing: the unit files and checkpoints stay as they were
     stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.pt")]}
     es.run_embodiment_swap(cfg, out, log=lambda _: None)

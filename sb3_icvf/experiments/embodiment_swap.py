@@ -56,6 +56,7 @@ class ArmSpec:
     labelled: str  # "subsample" (the few labelled Gripper transitions), "all" (all of them), "expert"
     learner: str = "iql"  # "iql" or "bc"
     description: str = ""
+    pretrain_from: str | None = None  # reuse this arm's pre-training (variants of one representation)
 
 
 ARMS: dict[str, ArmSpec] = {
@@ -66,6 +67,11 @@ ARMS: dict[str, ArmSpec] = {
     ),
     "oracle": ArmSpec(None, "all", description="IQL on all Gripper frames with their true labels"),
     "bc_expert": ArmSpec(None, "expert", learner="bc", description="behaviour cloning on the expert's data"),
+    # the same representations under another name, so a config can give them other settings side by side
+    "icvf_cross_frozen": ArmSpec(
+        ("Shortstick", "Mediumstick", "Longstick"), "subsample", pretrain_from="icvf_cross",
+        description="icvf_cross's checkpoint, meant for arm_settings such as {mode: frozen}",
+    ),
 }
 
 
@@ -146,16 +152,18 @@ class DownstreamConfig:
     alpha: float = 10.0
     net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf
     iql: dict = field(default_factory=dict)  # IQL keyword arguments (expectile, temperature, ...)
-    #: per-arm overrides of mode / placement / alpha, e.g. {icvf_cross: {mode: frozen}}
+    #: per-arm overrides of mode / placement / alpha / steps, e.g. {icvf_cross: {mode: frozen}}
     arm_settings: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _choice(self.mode, MODES, "mode")
         _choice(self.placement, PLACEMENTS, "placement")
         for arm, over in self.arm_settings.items():
-            bad = sorted(set(over) - {"mode", "placement", "alpha"})
+            bad = sorted(set(over) - {"mode", "placement", "alpha", "steps"})
             if bad:
-                raise ValueError(f"unknown arm_settings keys {bad} for {arm!r}; valid: ['alpha', 'mode', 'placement']")
+                raise ValueError(
+                    f"unknown arm_settings keys {bad} for {arm!r}; valid: ['alpha', 'mode', 'placement', 'steps']"
+                )
             if "mode" in over:
                 _choice(over["mode"], MODES, f"mode of {arm}")
             if "placement" in over:
@@ -304,7 +312,8 @@ def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
 
 def pretrain_path(cfg: SwapConfig, arm: str, seed: int) -> Path:
     seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
-    return Path(cfg.cache_dir) / "icvf" / f"{arm}-s{seed}-{pretrain_key(cfg, arm, seed)}.pt"
+    name = ARMS[arm].pretrain_from or arm
+    return Path(cfg.cache_dir) / "icvf" / f"{name}-s{seed}-{pretrain_key(cfg, arm, seed)}.pt"
 
 
 def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
@@ -339,6 +348,7 @@ def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
         "mode": over.get("mode", cfg.mode),
         "placement": over.get("placement", cfg.placement),
         "alpha": float(over.get("alpha", cfg.alpha)),
+        "steps": int(over.get("steps", cfg.steps)),
     }
 
 
@@ -416,6 +426,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     data = labelled_data(cfg, arm, seed)
     check_layout(data, env, f"labelled data of arm {arm!r}")
     setting = arm_setting(dcfg, arm)
+    steps = setting["steps"]
     net_arch = dict(dcfg.net_arch) if isinstance(dcfg.net_arch, dict) else list(dcfg.net_arch)
     policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
     extra: dict[str, Any] = {}
@@ -454,11 +465,11 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
 
     class _Eval(BaseCallback):
         def _on_step(self) -> bool:
-            if self.num_timesteps % dcfg.eval_interval == 0 or self.num_timesteps == dcfg.steps:
+            if self.num_timesteps % dcfg.eval_interval == 0 or self.num_timesteps == steps:
                 mean, std = evaluate(self.model, cfg)
                 rows.append({"seed": seed, "arm": arm, "step": self.num_timesteps, "eval_score": mean,
                              "eval_score_std": std, "seconds": round(time.perf_counter() - t0, 1)})
-                if self.num_timesteps < dcfg.steps:
+                if self.num_timesteps < steps:
                     tmp = partial.with_name(partial.stem + ".tmp.zip")
                     tmp.parent.mkdir(parents=True, exist_ok=True)
                     self.model.save(tmp)
@@ -466,12 +477,12 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
                     write_json(partial_rows, {"key": key, "rows": rows})
             return True
 
-    remaining = dcfg.steps - model.num_timesteps
+    remaining = steps - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
-    if not rows or rows[-1]["step"] != dcfg.steps:
+    if not rows or rows[-1]["step"] != steps:
         mean, std = evaluate(model, cfg)
-        rows.append({"seed": seed, "arm": arm, "step": dcfg.steps, "eval_score": mean, "eval_score_std": std,
+        rows.append({"seed": seed, "arm": arm, "step": steps, "eval_score": mean, "eval_score_std": std,
                      "seconds": round(time.perf_counter() - t0, 1)})
     env.close()
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
@@ -606,8 +617,8 @@ def plot_curves(rows: list[dict[str, Any]], arms: Sequence[str], path: Path) -> 
 def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[str, float], str]:
     """``summary.json`` entries and the markdown table (mean +- std of the final eval_score per arm)."""
     summary: dict[str, float] = {}
-    lines = ["| arm | final eval_score (mean +- std over seeds) | seeds | labelled transitions | mode |",
-             "|---|---|---|---|---|"]
+    lines = ["| arm | final eval_score (mean +- std over seeds) | seeds | labelled transitions | gradient steps | mode |",
+             "|---|---|---|---|---|---|"]
     for arm in arms:
         finals = [r["final"] for r in results if r["arm"] == arm]
         if not finals:
@@ -618,7 +629,8 @@ def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[
         summary[f"{TASK}/{arm}/n_seeds"] = len(finals)
         first = next(r for r in results if r["arm"] == arm)
         mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if ARMS[arm].passive else "-"
-        lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {mode} |")
+        steps = first["setting"].get("steps", first["rows"][-1]["step"])
+        lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {steps} | {mode} |")
     return summary, "\n".join(lines) + "\n"
 
 
@@ -645,6 +657,7 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     log(f"[collect] {len(specs)} datasets ({', '.join(bodies)})")
     _map(collect_one, [(cache, s) for s in specs], cfg.workers)
     pre = [(a, s) for a in cfg.arms if ARMS[a].passive for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
+    pre = list({pretrain_path(cfg, a, s): (a, s) for a, s in pre}.values())  # variants share a pre-training
     log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
     _map(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
     units = [(cfg_dict, str(out), a, s) for s in cfg.seeds for a in cfg.arms]
@@ -655,7 +668,7 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
         text = [",".join(rows[0])] + [",".join(str(r[k]) for k in rows[0]) for r in rows]
         f.write(("\n".join(text) + "\n").encode())
     summary, table = summarise(results, cfg.arms)
-    ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive}
+    ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive and not ARMS[a].pretrain_from}
     log(f"[report] ({time.perf_counter() - t0:.0f} s)")
     plot_curves(rows, cfg.arms, out / "learning_curves.png")
     probes: dict[str, float] = {}

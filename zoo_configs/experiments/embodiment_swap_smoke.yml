@@ -1,7 +1,7 @@
 # Smoke run of the embodiment swap (a test runs it; `make demo` runs it): every stage, tiny sizes.
 name: embodiment_swap_smoke
 seeds: [0, 1]
-arms: [none, icvf_same, icvf_cross, oracle, bc_expert]
+arms: [none, icvf_same, icvf_cross, icvf_cross_frozen, oracle, bc_expert]
 cache_dir: results/cache/embodiment_swap
 workers: 1
 probe_episodes: 20
@@ -24,3 +24,6 @@ downstream:
   placement: shared
   alpha: 10.0
   net_arch: {pi: [64, 64], qf: [64, 64], vf: [64, 64]}
+  arm_settings:
+    icvf_cross_frozen: {mode: frozen}
+    bc_expert: {steps: 600}
