@@ -517,8 +517,11 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     raw = mixed.get(keep)["observations"]
     obs = raw.reshape(len(keep), -1).astype(np.float64)
     targets = {"return": discounted_returns(mixed, 0.99)[keep]}
-    if cfg.data.obs == "State":
+    if cfg.data.obs == "State":  # the shared layout's slots (see SweepToTopEnv): what a policy must read
         targets["debris_to_goal"] = obs[:, 13:16].sum(1)
+        targets["robot_xy"] = obs[:, 0:2]
+        targets["heading"] = obs[:, 8:10]
+        targets["debris_xy"] = obs[:, 2:8]
     test = (ep[keep] // every) % 5 == 0  # every fifth kept episode is held out
     feats: dict[str, np.ndarray] = {}
     if cfg.data.obs == "State":
@@ -538,8 +541,8 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
         for tname, y in targets.items():
             a = design[~test]
             coef = np.linalg.solve(a.T @ a + 1.0 * np.eye(a.shape[1]), a.T @ y[~test])
-            resid = design[test] @ coef - y[test]
-            out[f"{fname}_{tname}_r2"] = float(1.0 - resid.var() / y[test].var())
+            resid = design[test] @ coef - y[test]  # R^2 per target column, averaged over columns
+            out[f"{fname}_{tname}_r2"] = float(np.mean(1.0 - resid.var(axis=0) / y[test].var(axis=0)))
     return out
 
 
@@ -676,12 +679,14 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
         plot_vzz(cfg, ckpts, out / "vzz_expert_episode.png")
         probes = run_probes(cfg, ckpts)
         write_json(out / "probes.json", probes)
+        names = [t for t in ("return", "debris_to_goal", "robot_xy", "heading", "debris_xy")
+                 if any(k.endswith(f"_{t}_r2") for k in probes)]
         table += "\nLinear probes (held-out R^2, ridge on standardised features; Gripper data; seed-"
-        table += f"{cfg.seeds[0]} ICVFs):\n\n| features | return R^2 | debris-to-goal R^2 |\n|---|---|---|\n"
-        for fname in dict.fromkeys(k.rsplit("_", 2)[0] for k in probes if k.endswith("_return_r2")):
-            ret = probes.get(f"{fname}_return_r2", float("nan"))
-            dtg = probes.get(f"{fname}_debris_to_goal_r2", float("nan"))
-            table += f"| {fname} | {ret:.3f} | {dtg:.3f} |\n"
+        table += f"{cfg.seeds[0]} ICVFs):\n\n| features | " + " | ".join(f"{t} R^2" for t in names) + " |\n"
+        table += "|---" * (len(names) + 1) + "|\n"
+        for fname in dict.fromkeys(k[: -len("_return_r2")] for k in probes if k.endswith("_return_r2")):
+            vals = [probes.get(f"{fname}_{t}_r2", float("nan")) for t in names]
+            table += f"| {fname} | " + " | ".join(f"{v:.3f}" for v in vals) + " |\n"
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
     summary["seconds"] = round(time.perf_counter() - t0, 1)
