@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
@@ -515,9 +516,9 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     every = max(1, (int(ep[-1]) + 1) // max(1, cfg.probe_episodes))  # about probe_episodes episodes, evenly
     keep = np.flatnonzero(ep % every == 0)
     raw = mixed.get(keep)["observations"]
-    obs = raw.reshape(len(keep), -1).astype(np.float64)
     targets = {"return": discounted_returns(mixed, 0.99)[keep]}
     if cfg.data.obs == "State":  # the shared layout's slots (see SweepToTopEnv): what a policy must read
+        obs = raw.astype(np.float64)  # (frames are never copied to float: only State rows are)
         targets["debris_to_goal"] = obs[:, 13:16].sum(1)
         targets["robot_xy"] = obs[:, 0:2]
         targets["heading"] = obs[:, 8:10]
@@ -667,9 +668,12 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     log(f"[downstream] {len(units)} runs of {cfg.downstream.steps} steps ({time.perf_counter() - t0:.0f} s)")
     results = _map(downstream_one, units, cfg.workers)
     rows = [r for res in results for r in res["rows"]]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
     with atomic_write(out / "metrics.csv") as f:
-        text = [",".join(rows[0])] + [",".join(str(r[k]) for k in rows[0]) for r in rows]
-        f.write(("\n".join(text) + "\n").encode())
+        f.write(buf.getvalue().encode())
     summary, table = summarise(results, cfg.arms)
     ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive and not ARMS[a].pretrain_from}
     log(f"[report] ({time.perf_counter() - t0:.0f} s)")
