@@ -90,7 +90,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_collect_atari(args: argparse.Namespace) -> int:
-    from sb3_icvf.collect_atari import AtariCollectConfig, collect_atari
+    from sb3_icvf.collect.atari import AtariCollectConfig, collect_atari
 
     cfg = AtariCollectConfig(
         game=args.game,
@@ -115,7 +115,7 @@ def cmd_collect_atari(args: argparse.Namespace) -> int:
 
 
 def cmd_collect_maze(args: argparse.Namespace) -> int:
-    from sb3_icvf.collect_maze import PointMazeCollectConfig, collect_pointmaze
+    from sb3_icvf.collect.maze import PointMazeCollectConfig, collect_pointmaze
 
     cfg = PointMazeCollectConfig(
         maze=args.maze,

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
-from sb3_icvf.collect_antmaze import evaluate_goal_reaching
+from sb3_icvf.collect.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
+from sb3_icvf.collect.antmaze import evaluate_goal_reaching
 from sb3_icvf.data.io import write_json
 
 EVAL_MAZES: tuple[str, ...] = ("UMaze", "Medium", "Large")

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
-from sb3_icvf.collect_antmaze import DATASET_KINDS, PLAY_TASKS, AntMazeCollectConfig, collect_antmaze
+from sb3_icvf.collect.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
+from sb3_icvf.collect.antmaze import DATASET_KINDS, PLAY_TASKS, AntMazeCollectConfig, collect_antmaze
 from sb3_icvf.data.io import write_json
 
 

@@ -4,7 +4,7 @@
     python scripts/make_maze_data.py --mazes UMaze --transitions 20000 --out scratch/maze --json scratch/maze.json
 
 Each maze gets one long walk of a noisy waypoint PD controller to random goals, no resets
-(:mod:`sb3_icvf.collect_maze`), cut into episodes of ``--episode-steps``. ``--format npz`` writes
+(:mod:`sb3_icvf.collect.maze`), cut into episodes of ``--episode-steps``. ``--format npz`` writes
 ``OUT/pointmaze-{maze}-v0.npz``; ``--format minari`` the Minari dataset ``maze/pointmaze-{maze}-v0`` under
 ``MINARI_DATASETS_PATH``; ``both`` (default) writes the same walk both ways. ``env_steps_per_second`` is
 the same env stepped with random actions drawn beforehand, timed in the same run right after the walk:
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_icvf.collect import check_output
-from sb3_icvf.collect_maze import (
+from sb3_icvf.collect.maze import (
     PointMazeCollectConfig,
     collect_pointmaze_stream,
     make_collect_env,

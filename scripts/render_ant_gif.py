@@ -19,8 +19,8 @@ import cv2
 import imageio.v2 as imageio
 import numpy as np
 
-from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
-from sb3_icvf.collect_antmaze import WAYPOINT_RADIUS, drive, far_goal_cell, make_antmaze_env
+from sb3_icvf.collect.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
+from sb3_icvf.collect.antmaze import WAYPOINT_RADIUS, drive, far_goal_cell, make_antmaze_env
 from sb3_icvf.data.io import atomic_write
 
 RENDERERS = ("auto", "mujoco", "topdown")

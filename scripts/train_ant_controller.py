@@ -6,7 +6,7 @@
 
 Every ``checkpoint_every`` steps (and at the end) the model and its replay buffer are written atomically
 to ``OUT/ckpt/`` (temporary file, then rename), and the deterministic actor is exported to
-``OUT/ant_controller.pt`` (the file :class:`sb3_icvf.ant_controller.AntController` loads; copy it to
+``OUT/ant_controller.pt`` (the file :class:`sb3_icvf.collect.ant_controller.AntController` loads; copy it to
 ``envs/maze/assets/`` to ship it). ``--resume`` reloads both and trains to the configured total; when
 the config's reward weights or the controller's observation layout differ from those recorded in
 ``OUT/ckpt/state.json``, the stored transitions are first rewritten exactly for the new ones
@@ -35,7 +35,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 
 from envs.maze.ant_direction import make_ant_direction_env, to_heading_frame, torso_up_z, torso_yaw
-from sb3_icvf.ant_controller import OBSERVATION_LAYOUT, export_actor
+from sb3_icvf.collect.ant_controller import OBSERVATION_LAYOUT, export_actor
 from sb3_icvf.data.io import write_json
 
 #: Ant-v5's reward weights, assumed for checkpoints that do not record theirs.

@@ -15,7 +15,7 @@ from envs.maze.ant_direction import (
     controller_observation,
     make_ant_direction_env,
 )
-from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController, export_actor
+from sb3_icvf.collect.ant_controller import DEFAULT_CONTROLLER_PATH, AntController, export_actor
 from scripts import train_ant_controller
 
 

@@ -10,8 +10,8 @@ from stable_baselines3 import SAC
 
 from envs.maze import MazeGrid, maze_grid
 from envs.maze.ant_direction import make_ant_direction_env
-from sb3_icvf.ant_controller import AntController, export_actor
-from sb3_icvf.collect_antmaze import (
+from sb3_icvf.collect.ant_controller import AntController, export_actor
+from sb3_icvf.collect.antmaze import (
     EVAL_GOAL_CELLS,
     PLAY_TASKS,
     AntMazeCollectConfig,
@@ -93,7 +93,7 @@ def test_play_starts_at_hand_picked_cells(controller):
 
 
 def test_play_tasks_are_d4rls_hand_picked_cells():
-    from sb3_icvf.collect_antmaze import PLAY_GOAL_CELLS, PLAY_START_CELL
+    from sb3_icvf.collect.antmaze import PLAY_GOAL_CELLS, PLAY_START_CELL
 
     for maze, goals in PLAY_GOAL_CELLS.items():
         grid = maze_grid(maze, "ant")
@@ -105,7 +105,7 @@ def test_play_tasks_are_d4rls_hand_picked_cells():
 
 def test_direction_smoothing(controller):
     from envs.maze import WaypointPlanner
-    from sb3_icvf.collect_antmaze import drive, make_antmaze_env
+    from sb3_icvf.collect.antmaze import drive, make_antmaze_env
 
     env = make_antmaze_env("UMaze")
     grid = maze_grid("UMaze", "ant")
@@ -265,7 +265,7 @@ def test_scripts_smoke(tmp_path, minari_root, controller_path, capsys):
 
 
 def test_flipped_ant_is_not_healthy():
-    from sb3_icvf.collect_antmaze import ant_is_healthy, make_antmaze_env
+    from sb3_icvf.collect.antmaze import ant_is_healthy, make_antmaze_env
 
     env = make_antmaze_env("UMaze")
     env.reset(seed=0)

@@ -15,7 +15,7 @@ from envs.atari import make_atari_env  # noqa: E402
 from envs.atari.controllers import make_controller  # noqa: E402
 from envs.atari.videos import write_game_video  # noqa: E402
 from sb3_icvf.cli import main as cli_main  # noqa: E402
-from sb3_icvf.collect_atari import AtariCollectConfig, collect_atari_episodes  # noqa: E402
+from sb3_icvf.collect.atari import AtariCollectConfig, collect_atari_episodes  # noqa: E402
 from sb3_icvf.data import OfflineDataset, PassiveDataset  # noqa: E402
 from sb3_icvf.data.videos import VideoSpec, ingest_videos  # noqa: E402
 

@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("gymnasium_robotics")
 
 from envs.maze import MazeGrid  # noqa: E402
-from sb3_icvf.collect_maze import (  # noqa: E402
+from sb3_icvf.collect.maze import (  # noqa: E402
     PointMazeCollectConfig,
     collect_pointmaze,
     collect_pointmaze_stream,

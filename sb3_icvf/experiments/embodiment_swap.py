@@ -236,7 +236,7 @@ def _key(obj: Any) -> str:
     return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
-DATA_CODE = ("envs.sweep", "sb3_icvf.collect")
+DATA_CODE = ("envs.sweep", "sb3_icvf.collect.sweep")
 PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
 
 

@@ -27,7 +27,7 @@ VERSION = 1
 OBSERVATION_LAYOUT = "antmaze29-minus-xy+heading-frame-unit-direction"
 #: The shipped controller's weights (trained by scripts/train_ant_controller.py --config full).
 DEFAULT_CONTROLLER_PATH = (
-    Path(__file__).resolve().parents[1] / "envs" / "maze" / "assets" / "ant_controller.pt"
+    Path(__file__).resolve().parents[2] / "envs" / "maze" / "assets" / "ant_controller.pt"
 )
 _REQUIRED_KEYS = ("format", "version", "observation_layout", "obs_dim", "action_low", "action_high", "layers")
 _ACTIVATIONS = {

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from envs.maze.ant_direction import torso_up_z
-from sb3_icvf.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
-from sb3_icvf.collect import _choose, check_output, write_episodes
+from sb3_icvf.collect.ant_controller import DEFAULT_CONTROLLER_PATH, AntController
+from sb3_icvf.collect.sweep import _choose, check_output, write_episodes
 from sb3_icvf.data import OfflineDataset
 
 DATASET_KINDS: tuple[str, ...] = ("play", "diverse")
