@@ -5,7 +5,7 @@
     python scripts/render_maze_data.py data.npz --maze Medium --body ant --out pics   # data without a maze_grid
 
 A dataset is a ``.npz`` file or a Minari dataset (id or folder) made here (their metadata carry
-``maze_grid``), a Minari ``D4RL/...`` id or an OGBench ``.npz`` (read with :mod:`sb3_icvf.data.maze_loaders`),
+``maze_grid``), a Minari ``D4RL/...`` id or an OGBench ``.npz`` (read with :mod:`sb3_icvf.collect.maze_loaders`),
 or any file of 2-D positions first given ``--maze`` and ``--body`` (gymnasium-robotics' frame). The picture
 is a 2-D histogram of all positions (log colour scale) over the walls; the table lists, per dataset, how
 many free cells are visited, the fewest visits of a cell and the cells never visited: a dataset that never
@@ -29,8 +29,8 @@ def load_positions(
 ) -> tuple[np.ndarray, Any, str]:
     """(positions (N, 2), MazeGrid, label) of one dataset; ValueError when its maze cannot be told."""
     from envs.maze import MazeGrid, maze_grid
+    from sb3_icvf.collect.maze_loaders import OGBENCH_DATASETS, load_maze_dataset
     from sb3_icvf.data import PassiveDataset
-    from sb3_icvf.data.maze_loaders import OGBENCH_DATASETS, load_maze_dataset
 
     stem = Path(source).name.removesuffix(".npz").removesuffix("-val")
     if source.lower().startswith("d4rl/") or (source.endswith(".npz") and stem in OGBENCH_DATASETS):

@@ -192,7 +192,7 @@ def test_make_and_render_scripts(tmp_path, minari_root):
 
 
 def test_render_draws_ogbench_frames(tmp_path):
-    from sb3_icvf.data.maze_loaders import ogbench_grid
+    from sb3_icvf.collect.maze_loaders import ogbench_grid
     from scripts.render_maze_data import main as render
 
     grid = ogbench_grid("medium")

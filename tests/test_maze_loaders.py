@@ -10,9 +10,7 @@ pytest.importorskip("gymnasium_robotics")
 pytest.importorskip("minari")
 
 from envs.maze import MazeGrid, PointWaypointController, register_maze_envs  # noqa: E402
-from sb3_icvf.data import OfflineDataset, PassiveDataset  # noqa: E402
-from sb3_icvf.data.io import write_minari_dataset  # noqa: E402
-from sb3_icvf.data.maze_loaders import (  # noqa: E402
+from sb3_icvf.collect.maze_loaders import (  # noqa: E402
     D4RL_DATASETS,
     OGBENCH_DATASETS,
     load_d4rl_maze,
@@ -21,6 +19,8 @@ from sb3_icvf.data.maze_loaders import (  # noqa: E402
     ogbench_grid,
     ogbench_task_goal,
 )
+from sb3_icvf.data import OfflineDataset, PassiveDataset  # noqa: E402
+from sb3_icvf.data.io import write_minari_dataset  # noqa: E402
 
 
 def _rollout(env_id: str, steps: int, episodes: int, seed: int, **make_kwargs) -> list[dict]:

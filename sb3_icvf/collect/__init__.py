@@ -4,8 +4,10 @@
 output helpers (:func:`check_output`, :func:`write_episodes`, :data:`FORMATS`) that the other collectors
 use. The others are imported by name so that importing this package stays light:
 :mod:`sb3_icvf.collect.maze` (PointMaze), :mod:`sb3_icvf.collect.antmaze` (AntMaze),
-:mod:`sb3_icvf.collect.atari` (ALE RAM controllers) and :mod:`sb3_icvf.collect.ant_controller`
-(the shipped AntMaze locomotion controller).
+:mod:`sb3_icvf.collect.atari` (ALE RAM controllers), :mod:`sb3_icvf.collect.ant_controller`
+(the shipped AntMaze locomotion controller) and :mod:`sb3_icvf.collect.maze_loaders` (the public
+D4RL-Minari and OGBench maze datasets, checked against the maze geometry of :mod:`envs.maze`, which is
+why they live here and not in :mod:`sb3_icvf.data`).
 """
 
 from __future__ import annotations
