@@ -1,0 +1,256 @@
+"""Pieces every experiment shares: config checks, cache keys from config and source code, a process
+pool, a resumable offline-learner unit, the metrics CSV, learning curves and ``summary.json`` rows.
+
+Each experiment module (``embodiment_swap``, ``maze``, ...) keeps only what is its own: its data, its
+arms, its evaluation and its report layout.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_icvf.data.io import atomic_write, write_json
+
+
+def check_keys(values: dict[str, Any], cls: type, where: str) -> None:
+    """A ValueError naming keys of ``values`` that are not fields of the dataclass ``cls``."""
+    valid = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {where} keys {unknown}; valid keys: {valid}")
+
+
+def choice(value: str, valid: Sequence[str], what: str) -> str:
+    """``value`` if it is one of ``valid``, else a ValueError listing them."""
+    if value not in valid:
+        raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
+    return value
+
+
+def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Set ``a.b=value`` entries (values parsed as YAML) in a nested config dict; unknown keys fail later."""
+    import yaml
+
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set needs KEY=VALUE, got {item!r}")
+        *parents, leaf = key.split(".")
+        node = values
+        for p in parents:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--set {key}: {p!r} is not a section")
+        node[leaf] = yaml.safe_load(raw)
+    return values
+
+
+def sections_from_dict(cls: type, values: dict[str, Any], parts: dict[str, type]) -> Any:
+    """Build the dataclass ``cls`` from nested dicts, its ``parts`` sections as their own dataclasses."""
+    values = dict(values)
+    check_keys(values, cls, "experiment config")
+    for key, sub in parts.items():
+        if key in values:
+            section = dict(values[key] or {})
+            check_keys(section, sub, key)
+            values[key] = sub(**section)
+    return cls(**values)
+
+
+def code_version(*modules: str) -> str:
+    """A hash of the source files of ``modules`` (packages hash every .py file under them)."""
+    import importlib
+
+    digest = hashlib.sha1()
+    for name in modules:
+        mod = importlib.import_module(name)
+        path = Path(mod.__file__)  # type: ignore[arg-type]
+        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
+        for f in files:
+            digest.update(f.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def config_key(obj: Any) -> str:
+    """A short stable hash of a JSON-able object (cache file names)."""
+    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def map_jobs(fn: Callable, jobs: list[tuple], workers: int) -> list[Any]:
+    """``[fn(*job) for job in jobs]``, in ``workers`` spawned processes when more than one."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [fn(*j) for j in jobs]
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(fn, *zip(*jobs, strict=True)))
+
+
+def train_offline_unit(
+    *,
+    key: str,
+    partial: Path,
+    steps: int,
+    eval_interval: int,
+    build: Callable[[], Any],
+    resume: Callable[[Path], Any],
+    evaluate: Callable[[Any], dict[str, float]],
+    row: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """Train an SB3 offline learner for ``steps`` gradient steps, evaluating every ``eval_interval``.
+
+    The model is saved atomically to ``partial`` (a .zip, with the rows beside it as .json) at every
+    evaluation, so a stopped unit resumes from its last one (``resume(partial)`` reloads it). Returns
+    the evaluation rows: ``row`` plus ``step``, the metrics ``evaluate(model)`` returns and ``seconds``.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    partial_rows = partial.with_suffix(".json")
+    rows: list[dict[str, Any]] = []
+    if partial.exists() and partial_rows.exists() and json.loads(partial_rows.read_text()).get("key") == key:
+        model = resume(partial)
+        rows = json.loads(partial_rows.read_text())["rows"]
+    else:
+        model = build()
+    t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
+
+    def record(model: Any) -> None:
+        rows.append({**row, "step": int(model.num_timesteps), **evaluate(model),
+                     "seconds": round(time.perf_counter() - t0, 1)})
+
+    class _Eval(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % eval_interval == 0 or self.num_timesteps == steps:
+                record(self.model)
+                if self.num_timesteps < steps:
+                    tmp = partial.with_name(partial.stem + ".tmp.zip")
+                    tmp.parent.mkdir(parents=True, exist_ok=True)
+                    self.model.save(tmp)
+                    os.replace(tmp, partial)
+                    write_json(partial_rows, {"key": key, "rows": rows})
+            return True
+
+    remaining = steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
+    if not rows or rows[-1]["step"] != steps:
+        record(model)
+    partial.unlink(missing_ok=True)
+    partial_rows.unlink(missing_ok=True)
+    return rows
+
+
+def write_metrics_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    """All evaluation rows as one CSV (atomic)."""
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    with atomic_write(path) as f:
+        f.write(buf.getvalue().encode())
+
+
+def read_metrics(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a metrics CSV (for tests and notebooks)."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def mean_std(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and (population) std of a list of finals."""
+    return float(np.mean(values)), float(np.std(values))
+
+
+def summary_entries(task: str, arm: str, finals: Sequence[float]) -> dict[str, float]:
+    """The shared ``summary.json`` keys ``{task}/{arm}/mean|std|n_seeds``."""
+    m, sd = mean_std(finals)
+    return {f"{task}/{arm}/mean": m, f"{task}/{arm}/std": sd, f"{task}/{arm}/n_seeds": len(finals)}
+
+
+def plot_learning_curves(
+    rows: list[dict[str, Any]],
+    arms: Sequence[str],
+    path: Path,
+    *,
+    metric: str,
+    ylabel: str,
+    panels: Sequence[str] | None = None,
+    panel_key: str = "task",
+    ylim: tuple[float, float] | None = (0.0, 1.0),
+) -> None:
+    """Mean +- std over seeds of ``metric`` against gradient steps, one line per arm, one panel per task."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(panels) if panels else [None]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4), squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        sel = [r for r in rows if panel is None or r.get(panel_key) == panel]
+        for arm in arms:
+            steps = sorted({r["step"] for r in sel if r["arm"] == arm})
+            if not steps:
+                continue
+            vals = [[r[metric] for r in sel if r["arm"] == arm and r["step"] == s] for s in steps]
+            m = np.array([np.mean(v) for v in vals])
+            sd = np.array([np.std(v) for v in vals])
+            ax.plot(steps, m, marker="o", label=arm)
+            ax.fill_between(steps, m - sd, m + sd, alpha=0.15)
+        ax.set_xlabel("gradient steps")
+        ax.set_ylabel(ylabel)
+        if panel is not None:
+            ax.set_title(panel)
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def ridge_r2(x: np.ndarray, targets: dict[str, np.ndarray], test: np.ndarray, lam: float = 1.0) -> dict[str, float]:
+    """Held-out R^2 of ridge probes (standardised features) of each target; columns averaged."""
+    x = np.asarray(x, dtype=np.float64)
+    mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
+    design = np.c_[(x - mu) / sd, np.ones(len(x))]
+    a = design[~test]
+    gram = a.T @ a + lam * np.eye(a.shape[1])
+    out = {}
+    for name, y in targets.items():
+        coef = np.linalg.solve(gram, a.T @ y[~test])
+        resid = design[test] @ coef - y[test]
+        out[name] = float(np.mean(1.0 - resid.var(axis=0) / y[test].var(axis=0)))
+    return out
+
+
+__all__ = [
+    "apply_overrides",
+    "check_keys",
+    "choice",
+    "code_version",
+    "config_key",
+    "map_jobs",
+    "plot_learning_curves",
+    "read_metrics",
+    "ridge_r2",
+    "sections_from_dict",
+    "summary_entries",
+    "train_offline_unit",
+    "write_metrics_csv",
+]

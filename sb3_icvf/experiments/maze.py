@@ -1,0 +1,537 @@
+"""The maze experiment (the paper's Table 3 on AntMaze, and its cheap PointMaze sibling): pre-train on
+1M observation-only maze frames, then learn to reach one goal with IQL from a subsample of episodes.
+
+Stages, each cached by the config that makes it and the code version (an interrupted run resumes):
+
+1. **collect**: per dataset, ``data.transitions`` transitions made here (AntMaze: the shipped ant
+   controller through the planner's waypoints, ``play`` or ``diverse``; PointMaze: the noisy waypoint
+   PD controller), written once as an npz;
+2. **pretrain**: per dataset, representation arm and seed, an ICVF on the whole dataset with actions
+   and rewards stripped (separate 2 x 256 MLPs for phi, psi and T: the release's state config);
+3. **downstream**: per dataset, arm and seed, IQL on whole episodes summing to ``downstream.transitions``
+   (the ``oracle``: every transition), rewards relabelled for the evaluation goal (D4RL's goal cell,
+   gymnasium-robotics' success radius) in the ``r - 1`` convention with a termination on arrival; the
+   representation copied into the first layers of V(s) (``placement: v_only``; Q and actor untouched)
+   and finetuned with the ICVF loss as a regulariser (``mode: regularised``, the paper's alpha 100);
+   success rate over ``eval_episodes`` episodes from D4RL's start cell, every ``eval_interval`` steps;
+4. **report**: metrics CSV, a table laid out like the paper's Table 3 (arms x datasets, mean +- std
+   over seeds), learning curves and ``summary.json`` (``{task}/{arm}/mean|std|n_seeds``).
+
+Arms are registry entries (:data:`ARMS`, :func:`register_arm`): comparison methods join by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from sb3_icvf.data.io import atomic_write, write_json
+from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.common import (
+    choice,
+    code_version,
+    config_key,
+    map_jobs,
+    plot_learning_curves,
+    sections_from_dict,
+    summary_entries,
+    train_offline_unit,
+    write_metrics_csv,
+)
+
+MODES = ("frozen", "finetuned", "regularised")
+PLACEMENTS = ("v_only", "shared")
+
+
+@dataclass(frozen=True)
+class MazeTask:
+    """A dataset name's body, maze and (AntMaze) collection kind."""
+
+    body: str
+    maze: str
+    kind: str | None = None
+
+
+#: Dataset names (D4RL's spelling without the version) -> what collect makes for them.
+TASKS: dict[str, MazeTask] = {
+    **{f"antmaze-{m.lower()}-{k}": MazeTask("ant", m, k) for m in ("UMaze", "Medium", "Large") for k in ("play", "diverse")},
+    **{f"pointmaze-{m.lower()}": MazeTask("point", m) for m in ("UMaze", "Medium", "Large")},
+}
+#: The evaluation start cell (D4RL's ``r`` cell) and goal cells (D4RL's antmaze goals in gymnasium-robotics'
+#: maps: the corner the paper calls top-right, which gymnasium-robotics draws bottom-right).
+START_CELL: tuple[int, int] = (1, 1)
+GOAL_CELLS: dict[str, tuple[int, int]] = {"UMaze": (3, 3), "Medium": (6, 6), "Large": (7, 9)}
+#: Evaluation episode lengths: D4RL's (antmaze 700 / 1000; maze2d 300 / 600 / 800).
+EPISODE_STEPS: dict[str, dict[str, int]] = {
+    "ant": {"UMaze": 700, "Medium": 1000, "Large": 1000},
+    "point": {"UMaze": 300, "Medium": 600, "Large": 800},
+}
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One arm: the representation it pre-trains (ICVF config overrides; None: none) and its labels."""
+
+    representation: dict | None  # overrides of ICVFConfig (e.g. {"variant": "no_intent"}); None: no pre-training
+    labelled: str = "subsample"  # "subsample" (downstream.transitions of whole episodes) or "all"
+    description: str = ""
+
+
+ARMS: dict[str, ArmSpec] = {
+    "none": ArmSpec(None, description="IQL from scratch on the labelled subsample"),
+    "icvf": ArmSpec({}, description="ICVF (multilinear, many intents) pre-trained on the passive frames"),
+    "icvf_no_intent": ArmSpec({"variant": "no_intent"}, description="single-intent ablation (the behaviour's own value)"),
+    "icvf_monolithic": ArmSpec({"variant": "monolithic"}, description="V = f(phi(s), s+, z) ablation"),
+    "oracle": ArmSpec(None, labelled="all", description="IQL on every transition of the dataset, with labels"),
+    # the representation-dimension ablation (the paper's d in {4, 32, 256, 2048}; "icvf" is d = 256)
+    **{f"icvf_d{d}": ArmSpec({"hidden_dims": [256, d]}, description=f"ICVF with d = {d}") for d in (4, 32, 2048)},
+}
+
+
+def register_arm(name: str, spec: ArmSpec) -> None:
+    """Add an arm (e.g. a comparison method) that configs can then name in ``arms``."""
+    if name in ARMS:
+        raise ValueError(f"arm {name!r} is already registered")
+    if spec.labelled not in ("subsample", "all"):
+        raise ValueError(f"bad arm spec {spec}: labelled must be 'subsample' or 'all'")
+    ARMS[name] = spec
+
+
+@dataclass
+class DataConfig:
+    """What collect makes per dataset: size, episode length, seed and extra collector settings."""
+
+    transitions: int = 1_000_000
+    episode_steps: int = 1000
+    seed: int = 0
+    collect: dict = field(default_factory=dict)  # AntMazeCollectConfig / PointMazeCollectConfig keys
+
+    def __post_init__(self) -> None:
+        if int(self.transitions) < 2 or int(self.episode_steps) <= 0:
+            raise ValueError("data.transitions must be >= 2 and data.episode_steps positive")
+
+
+@dataclass
+class PretrainConfig:
+    """ICVF settings: a preset, overrides of :class:`~sb3_icvf.icvf.ICVFConfig`, and the step count."""
+
+    preset: str = "state"
+    steps: int = 250_000
+    icvf: dict = field(default_factory=dict)
+    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
+
+
+@dataclass
+class DownstreamConfig:
+    """IQL's data, settings and evaluation."""
+
+    transitions: int = 250_000
+    steps: int = 1_000_000
+    eval_interval: int = 100_000
+    eval_episodes: int = 50
+    eval_seed: int = 10_000_000
+    goal_cells: dict = field(default_factory=dict)  # per maze, overriding GOAL_CELLS
+    start_cell: list = field(default_factory=lambda: list(START_CELL))
+    mode: str = "regularised"
+    placement: str = "v_only"
+    alpha: float = 100.0
+    net_arch: list = field(default_factory=lambda: [256, 256])
+    iql: dict = field(default_factory=lambda: {"expectile": 0.9, "temperature": 10.0})
+    arm_settings: dict = field(default_factory=dict)  # per arm: mode / placement / alpha / steps
+
+    def __post_init__(self) -> None:
+        choice(self.mode, MODES, "mode")
+        choice(self.placement, PLACEMENTS, "placement")
+        for arm, over in self.arm_settings.items():
+            bad = sorted(set(over) - {"mode", "placement", "alpha", "steps"})
+            if bad:
+                raise ValueError(f"unknown arm_settings keys {bad} for {arm!r}; valid: alpha, mode, placement, steps")
+            if "mode" in over:
+                choice(over["mode"], MODES, f"mode of {arm}")
+            if "placement" in over:
+                choice(over["placement"], PLACEMENTS, f"placement of {arm}")
+        if int(self.steps) <= 0 or int(self.eval_interval) <= 0 or int(self.eval_episodes) <= 0:
+            raise ValueError("downstream.steps, eval_interval and eval_episodes must be positive")
+        if int(self.transitions) < 2:
+            raise ValueError(f"downstream.transitions must be >= 2, got {self.transitions}")
+
+
+@dataclass
+class MazeConfig:
+    """The whole experiment; read from YAML with :meth:`from_yaml` (unknown keys are errors)."""
+
+    name: str = "antmaze"
+    datasets: list = field(default_factory=lambda: ["antmaze-medium-diverse", "antmaze-large-diverse"])
+    seeds: list = field(default_factory=lambda: [0, 1, 2])
+    arms: list = field(default_factory=lambda: ["none", "icvf", "oracle"])
+    data: DataConfig = field(default_factory=DataConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
+    cache_dir: str = "results/cache/maze"
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        for name in self.datasets:
+            choice(name, list(TASKS), "dataset")
+        for arm in self.arms:
+            choice(arm, list(ARMS), "arm")
+        if not self.seeds or not self.datasets or not self.arms:
+            raise ValueError("seeds, datasets and arms must each name at least one entry")
+        for name in self.datasets:  # a goal or start inside a wall is an error now, not after collecting
+            task = TASKS[name]
+            goal_cell(self, task.maze)
+            start_cell(self, task.maze)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> MazeConfig:
+        """Build from nested dicts, naming unknown keys at every level."""
+        return sections_from_dict(cls, values, {"data": DataConfig, "pretrain": PretrainConfig,
+                                                "downstream": DownstreamConfig})
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> MazeConfig:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"experiment config {path} does not exist")
+        return cls.from_dict(yaml.safe_load(path.read_text()) or {})
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ----------------------------------------------------------------------------------- geometry
+def grid_of(task: MazeTask) -> Any:
+    """The task's :class:`~envs.maze.MazeGrid` (the env's own map and cell size)."""
+    from envs.maze import maze_grid
+
+    return maze_grid(task.maze, task.body)
+
+
+def _free_cell(cfg: MazeConfig, maze: str, cell: Any, what: str) -> tuple[int, int]:
+    from envs.maze import maze_map
+
+    rows = maze_map(maze)
+    r, c = (int(v) for v in cell)
+    if not (0 <= r < len(rows) and 0 <= c < len(rows[0])):
+        raise ValueError(f"{what} {[r, c]} lies outside the {maze} maze ({len(rows)} x {len(rows[0])} cells)")
+    if rows[r][c] == 1:
+        raise ValueError(f"{what} {[r, c]} lies inside a wall of the {maze} maze")
+    return r, c
+
+
+def goal_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
+    """The evaluation goal cell of ``maze`` (config override or :data:`GOAL_CELLS`), checked free."""
+    return _free_cell(cfg, maze, cfg.downstream.goal_cells.get(maze, GOAL_CELLS[maze]), f"goal cell of {maze}")
+
+
+def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
+    """The evaluation start cell, checked free."""
+    return _free_cell(cfg, maze, cfg.downstream.start_cell, f"start cell of {maze}")
+
+
+# ----------------------------------------------------------------------------------- data
+DATA_CODE = ("envs.maze", "sb3_icvf.collect.maze", "sb3_icvf.collect.antmaze", "sb3_icvf.collect.ant_controller")
+PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
+
+
+def collect_spec(cfg: MazeConfig, name: str) -> dict[str, Any]:
+    """The collector's keyword arguments for dataset ``name``."""
+    task, d = TASKS[name], cfg.data
+    spec: dict[str, Any] = {"maze": task.maze, "transitions": int(d.transitions),
+                            "episode_steps": int(d.episode_steps), "seed": int(d.seed), **d.collect}
+    if task.body == "ant":
+        spec["kind"] = task.kind
+    return spec
+
+
+def data_path(cfg: MazeConfig, name: str) -> Path:
+    key = config_key({"spec": collect_spec(cfg, name), "body": TASKS[name].body, "code": code_version(*DATA_CODE)})
+    return Path(cfg.cache_dir) / "data" / f"{name}-{key}.npz"
+
+
+def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
+    """Collect (or reuse) dataset ``name``; the npz is written atomically, so a partial one never counts."""
+    cfg = MazeConfig.from_dict(cfg_dict)
+    path = data_path(cfg, name)
+    if path.exists():
+        return str(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    spec = collect_spec(cfg, name)
+    if TASKS[name].body == "ant":
+        from sb3_icvf.collect.antmaze import AntMazeCollectConfig, collect_antmaze
+
+        collect_antmaze(AntMazeCollectConfig(**spec), npz=path)
+    else:
+        from sb3_icvf.collect.maze import PointMazeCollectConfig, collect_pointmaze
+
+        collect_pointmaze(PointMazeCollectConfig(**spec), path, "npz")
+    return str(path)
+
+
+def load_dataset(cfg: MazeConfig, name: str) -> OfflineDataset:
+    """Dataset ``name`` from the cache, checked against the env's observation and action spaces."""
+    path = data_path(cfg, name)
+    if not path.exists():
+        raise FileNotFoundError(f"dataset {name} is not collected yet ({path}): run the collect stage")
+    data = OfflineDataset.from_npz(path)
+    check_layout(data, TASKS[name], name)
+    return data
+
+
+def check_layout(data: OfflineDataset, task: MazeTask, what: str) -> None:
+    """A clear error when a dataset does not fit the maze env (another body, layout or action space)."""
+    from envs.maze import OBS_DIMS
+
+    dim = OBS_DIMS[task.body]
+    shape = tuple(data.observation_space.shape)
+    if shape != (dim,):
+        raise ValueError(f"{what}: observations of shape {shape} do not fit the {task.body} maze env ({dim},)")
+    act = data.action_space
+    want = 8 if task.body == "ant" else 2
+    if getattr(act, "shape", None) != (want,):
+        raise ValueError(f"{what}: actions of shape {getattr(act, 'shape', act)} do not fit the {task.body} ({want},)")
+
+
+def relabel_for_goal(data: OfflineDataset, goal_xy: np.ndarray, radius: float) -> OfflineDataset:
+    """Rewards ``1[reached] - 1`` for the goal, terminating on arrival (episodes are cut there)."""
+    batch = data.get(np.arange(len(data)))
+    success = np.linalg.norm(batch["next_observations"][:, :2] - goal_xy, axis=1) <= radius
+    return OfflineDataset.from_arrays(
+        batch["observations"], batch["actions"], success.astype(np.float32) - 1.0, success,
+        data.truncations & ~success, next_observations=batch["next_observations"],
+        action_space=data.action_space,
+        metadata={**data.metadata, "relabelled": {"goal_xy": [float(v) for v in goal_xy], "radius": radius}},
+    )
+
+
+def goal_xy(cfg: MazeConfig, task: MazeTask) -> np.ndarray:
+    return np.asarray(grid_of(task).cell_to_xy(goal_cell(cfg, task.maze)), dtype=np.float64)
+
+
+def labelled_data(cfg: MazeConfig, name: str, arm: str, seed: int) -> OfflineDataset:
+    """The arm's labelled data: whole random episodes (or all), relabelled for the evaluation goal."""
+    from envs.maze import GOAL_RADIUS
+
+    task = TASKS[name]
+    data = load_dataset(cfg, name)
+    if ARMS[arm].labelled == "subsample" and cfg.downstream.transitions < len(data):
+        data = data.subsample(int(cfg.downstream.transitions), by="episode", seed=seed)
+    return relabel_for_goal(data, goal_xy(cfg, task), GOAL_RADIUS)
+
+
+# ----------------------------------------------------------------------------------- pretraining
+def icvf_overrides(cfg: MazeConfig, arm: str) -> dict[str, Any]:
+    return {**cfg.pretrain.icvf, **(ARMS[arm].representation or {})}
+
+
+def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
+    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    key = config_key({
+        "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
+        "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": code_version(*PRETRAIN_CODE),
+    })
+    return Path(cfg.cache_dir) / "icvf" / f"{name}-{arm}-s{seed}-{key}.pt"
+
+
+def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> str:
+    """Pre-train (or resume, or reuse) one arm's ICVF on dataset ``name``; returns the checkpoint path."""
+    import torch as th
+
+    from sb3_icvf.icvf import ICVF
+
+    th.set_num_threads(1)
+    cfg = MazeConfig.from_dict(cfg_dict)
+    path = pretrain_path(cfg, name, arm, seed)
+    done = path.with_suffix(".done")
+    if done.exists():
+        return str(path)
+    passive = load_dataset(cfg, name).passive()
+    model = ICVF(passive, icvf_overrides(cfg, arm), preset=cfg.pretrain.preset, seed=seed, device="cpu")
+    interval = max(1, cfg.pretrain.steps // 10)
+    model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
+    done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
+    return str(path)
+
+
+# ----------------------------------------------------------------------------------- downstream
+def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
+    over = cfg.arm_settings.get(arm, {})
+    return {"mode": over.get("mode", cfg.mode), "placement": over.get("placement", cfg.placement),
+            "alpha": float(over.get("alpha", cfg.alpha)), "steps": int(over.get("steps", cfg.steps))}
+
+
+def make_eval_env(cfg: MazeConfig, task: MazeTask) -> Any:
+    """The evaluation env: ends on arrival at the goal (``r - 1`` rewards), D4RL's episode length."""
+    from envs.maze import make_maze_env
+
+    return make_maze_env(task.body, task.maze, reward="sparse_minus_one", continuing_task=False,
+                         max_episode_steps=EPISODE_STEPS[task.body][task.maze])
+
+
+def evaluate(model: Any, cfg: MazeConfig, name: str, episodes: int | None = None) -> dict[str, float]:
+    """Success rate (and mean steps to the goal) over the evaluation episodes, stepped in lockstep."""
+    task = TASKS[name]
+    n = int(episodes or cfg.downstream.eval_episodes)
+    options = {"reset_cell": np.array(start_cell(cfg, task.maze)), "goal_cell": np.array(goal_cell(cfg, task.maze))}
+    envs_ = [make_eval_env(cfg, task) for _ in range(n)]
+    obs = np.stack([e.reset(seed=cfg.downstream.eval_seed + i, options=options)[0] for i, e in enumerate(envs_)])
+    success = np.zeros(n, dtype=bool)
+    length = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    while alive.any():
+        actions, _ = model.predict(obs, deterministic=True)
+        for i in np.flatnonzero(alive):
+            o, _, term, trunc, info = envs_[i].step(actions[i])
+            obs[i] = o
+            length[i] += 1
+            success[i] |= bool(info.get("success", term))
+            alive[i] = not (term or trunc)
+    for e in envs_:
+        e.close()
+    return {"success": float(success.mean()), "episode_steps": float(length.mean())}
+
+
+def unit_path(out: Path, name: str, arm: str, seed: int) -> Path:
+    return out / "runs" / f"{name}-{arm}-s{seed}.json"
+
+
+def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
+    ckpt = pretrain_path(cfg, name, arm, seed).name if ARMS[arm].representation is not None else None
+    d = dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)}
+    return config_key({
+        "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
+        "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer"),
+    })
+
+
+def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[str, Any]:
+    """The IQL policy's kwargs: the representation as V's first layers (or every net's, ``shared``)."""
+    from sb3_icvf.extractor import ICVFFeaturesExtractor
+    from sb3_icvf.icvf import ICVF
+
+    arch = [int(h) for h in cfg.downstream.net_arch]
+    if ARMS[arm].representation is None:
+        return {"net_arch": arch}
+    setting = arm_setting(cfg.downstream, arm)
+    ckpt = pretrain_path(cfg, name, arm, seed)
+    depth = len(ICVF.load(ckpt, device="cpu").config.hidden_dims)
+    # phi(s) takes the place of V's first `depth` layers: V = head(phi(s)) keeps V's depth
+    kwargs: dict[str, Any] = {
+        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_kwargs": {"checkpoint": str(ckpt), "freeze": setting["mode"] == "frozen"},
+        "share_features_extractor": setting["placement"] == "shared",
+    }
+    kwargs["net_arch"] = {"pi": arch, "qf": arch, "vf": arch[depth:]} if setting["placement"] == "v_only" else arch
+    return kwargs
+
+
+def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed: int) -> dict[str, Any]:
+    """Train and evaluate one (dataset, arm, seed); reuses a finished unit of the same key."""
+    import torch as th
+
+    from sb3_icvf.algos import IQL
+
+    th.set_num_threads(1)
+    cfg = MazeConfig.from_dict(cfg_dict)
+    path = unit_path(Path(out), name, arm, seed)
+    key = unit_key(cfg, name, arm, seed)
+    if path.exists():
+        done = json.loads(path.read_text())
+        if done.get("key") == key:
+            return done
+    task = TASKS[name]
+    env = make_eval_env(cfg, task)
+    data = labelled_data(cfg, name, arm, seed)
+    data.check_spaces(env)
+    setting = arm_setting(cfg.downstream, arm)
+    extra: dict[str, Any] = {}
+    if ARMS[arm].representation is not None and setting["mode"] == "regularised":
+        extra = {"passive_dataset": load_dataset(cfg, name).passive(), "representation_alpha": setting["alpha"]}
+
+    def build() -> Any:
+        return IQL("MlpPolicy", env, dataset=data, seed=seed, device="cpu",
+                   policy_kwargs=policy_kwargs_for(cfg, name, arm, seed), **cfg.downstream.iql, **extra)
+
+    def resume(partial: Path) -> Any:
+        model = IQL.load(partial, env=env, device="cpu")
+        model.set_dataset(data)
+        if extra:
+            model.set_passive_dataset(extra["passive_dataset"], extra["representation_alpha"])
+        return model
+
+    rows = train_offline_unit(
+        key=key, partial=Path(cfg.cache_dir) / "iql" / f"{name}-{arm}-s{seed}-{key}.zip",
+        steps=setting["steps"], eval_interval=int(cfg.downstream.eval_interval), build=build, resume=resume,
+        evaluate=lambda m: evaluate(m, cfg, name), row={"task": name, "seed": seed, "arm": arm},
+    )
+    env.close()
+    result = {"key": key, "task": name, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
+              "final": rows[-1]["success"], "rows": rows}
+    write_json(path, result)
+    return result
+
+
+# ----------------------------------------------------------------------------------- report
+def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str, float], str]:
+    """``summary.json`` entries and the Table-3 layout: arms as rows, datasets as columns."""
+    summary: dict[str, float] = {}
+    head = "| arm | " + " | ".join(cfg.datasets) + " |"
+    lines = [head, "|---" * (len(cfg.datasets) + 1) + "|"]
+    for arm in cfg.arms:
+        cells = []
+        for name in cfg.datasets:
+            finals = [r["final"] for r in results if r["arm"] == arm and r["task"] == name]
+            if not finals:
+                cells.append("-")
+                continue
+            entries = summary_entries(name, arm, finals)
+            summary.update(entries)
+            cells.append(f"{entries[f'{name}/{arm}/mean']:.2f} +- {entries[f'{name}/{arm}/std']:.2f}")
+        lines.append(f"| {arm} | " + " | ".join(cells) + " |")
+    note = (f"\nFinal success rate (mean +- std over seeds {cfg.seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
+            f"episodes from cell {list(cfg.downstream.start_cell)}; pre-training {cfg.pretrain.steps} steps, "
+            f"IQL {cfg.downstream.steps} steps on {cfg.downstream.transitions} labelled transitions "
+            f"(oracle: all {cfg.data.transitions}).\n")
+    return summary, "\n".join(lines) + "\n" + note
+
+
+def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run every stage (reusing cached ones) and write the results folder; returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_dict = cfg.to_dict()
+    with atomic_write(out / "config.yaml") as f:
+        f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
+    t0 = time.perf_counter()
+    log(f"[collect] {len(cfg.datasets)} datasets of {cfg.data.transitions} transitions")
+    map_jobs(collect_one, [(cfg_dict, n) for n in cfg.datasets], cfg.workers)
+    reps = [a for a in cfg.arms if ARMS[a].representation is not None]
+    seeds = cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1]
+    pre = [(cfg_dict, n, a, s) for n in cfg.datasets for a in reps for s in seeds]
+    log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
+    map_jobs(pretrain_one, pre, cfg.workers)
+    units = [(cfg_dict, str(out), n, a, s) for s in cfg.seeds for n in cfg.datasets for a in cfg.arms]
+    log(f"[downstream] {len(units)} IQL runs ({time.perf_counter() - t0:.0f} s)")
+    results = map_jobs(downstream_one, units, cfg.workers)
+    rows = [r for res in results for r in res["rows"]]
+    write_metrics_csv(rows, out / "metrics.csv")
+    summary, table = summarise(cfg, results)
+    plot_learning_curves(rows, cfg.arms, out / "learning_curves.png", metric="success", ylabel="success rate",
+                         panels=cfg.datasets)
+    with atomic_write(out / "table.md") as f:
+        f.write(table.encode())
+    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    write_json(out / "summary.json", summary)
+    log(f"[report] ({summary['seconds']:.0f} s)")
+    return {"summary": summary, "table": table}
+
+
+__all__ = ["ARMS", "TASKS", "ArmSpec", "MazeConfig", "MazeTask", "register_arm", "run_maze"]
