@@ -6,7 +6,7 @@ its features extractor, or to the offline learners IQL and CQLQRDQN.
 
 from sb3_icvf.algos import CQLQRDQN, IQL
 from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
-from sb3_icvf.extractor import ICVFFeaturesExtractor
+from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
 from sb3_icvf.icvf import ICVF, PRESETS, ICVFConfig
 
 __version__ = "0.1.0"
@@ -22,4 +22,5 @@ __all__ = [
     "OfflineDataset",
     "PassiveDataset",
     "__version__",
+    "icvf_policy_kwargs",
 ]

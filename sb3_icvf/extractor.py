@@ -1,24 +1,24 @@
 """``ICVFFeaturesExtractor``: a pretrained phi(s) as a drop-in SB3 ``features_extractor_class``.
 
-    policy_kwargs = dict(features_extractor_class=ICVFFeaturesExtractor,
-                         features_extractor_kwargs=dict(checkpoint="icvf.pt", freeze=True))
+    model = PPO("MlpPolicy", env, policy_kwargs=icvf_policy_kwargs("icvf.pt", freeze=True))
 
 SB3 preprocesses observations (images / 255) before the extractor, exactly as the pretrainer
-does, so phi sees the same input in both places. The architecture spec is copied into the
-policy's ``features_extractor_kwargs``, so ``model.save()`` stores it and ``Algo.load()`` rebuilds
-the extractor (weights from the zip) even after the checkpoint file is gone.
+does, so phi sees the same input in both places. :func:`icvf_policy_kwargs` reads the checkpoint's
+architecture spec up front and puts it in ``features_extractor_kwargs``, so ``model.save()`` stores
+it and ``Algo.load()`` rebuilds the extractor (weights from the zip) even after the checkpoint file
+is gone. The hand-written form ``dict(features_extractor_class=ICVFFeaturesExtractor,
+features_extractor_kwargs=dict(checkpoint="icvf.pt"))`` works too, but its zip names only the file,
+so loading it needs the checkpoint.
 """
 
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import torch as th
-from stable_baselines3.common.policies import BaseModel
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_icvf.checkpoint import check_space_compatible, dict_to_space, load_checkpoint
@@ -30,27 +30,13 @@ NETWORK_BUILDERS: dict[str, tuple[type, Any]] = {"icvf": (ICVFConfig, build_netw
 
 
 def _spec_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
+    """The architecture part of a checkpoint: what rebuilding its network needs, without the weights."""
     return {
         "method": ckpt["method"],
         "config": ckpt["config"],
         "observation_space": ckpt["observation_space"],
         "features_dim": int(ckpt["features_dim"]),
     }
-
-
-def _publish_spec(checkpoint: str, spec: dict[str, Any]) -> None:
-    """Store ``spec`` in the calling policy's ``features_extractor_kwargs`` (the dict SB3 saves)."""
-    frame = sys._getframe(1)
-    for _ in range(8):
-        frame = frame.f_back
-        if frame is None:
-            return
-        owner = frame.f_locals.get("self")
-        if isinstance(owner, BaseModel):
-            kwargs = getattr(owner, "features_extractor_kwargs", None)
-            if isinstance(kwargs, dict) and str(kwargs.get("checkpoint")) == checkpoint:
-                kwargs["spec"] = spec
-            return
 
 
 class ICVFFeaturesExtractor(BaseFeaturesExtractor):
@@ -60,8 +46,9 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
     :param checkpoint: path of a checkpoint written by ``ICVF.save`` (or a baseline method).
     :param freeze: keep the representation fixed (no gradients) or finetune it with the policy.
     :param member: which ensemble member's phi to use.
-    :param spec: architecture recorded by a previous construction; lets ``Algo.load`` rebuild
-        the extractor when the checkpoint file no longer exists (the zip holds the weights).
+    :param spec: the checkpoint's architecture, recorded by :func:`icvf_policy_kwargs`; lets
+        ``Algo.load`` rebuild the extractor when the checkpoint file no longer exists (the zip holds
+        the weights). Without it the checkpoint file must exist.
     """
 
     def __init__(
@@ -75,7 +62,13 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
         path = Path(checkpoint)
         ckpt = None
         if path.exists() or spec is None:
-            ckpt = load_checkpoint(path)
+            try:
+                ckpt = load_checkpoint(path)
+            except FileNotFoundError as exc:
+                raise FileNotFoundError(
+                    f"{exc}; the policy's features_extractor_kwargs record no architecture 'spec' to rebuild it "
+                    "from (a model built with policy_kwargs=icvf_policy_kwargs(checkpoint) loads without the file)"
+                ) from exc
             spec = _spec_from_checkpoint(ckpt)
         method = spec["method"]
         if method not in NETWORK_BUILDERS:
@@ -94,9 +87,9 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
         self.member = member
         self.freeze = freeze
         self.checkpoint_path = str(checkpoint)
+        self.spec = spec
         if freeze:
             self.requires_grad_(False)
-        _publish_spec(str(checkpoint), spec)
 
     def apply(self, fn: Any) -> ICVFFeaturesExtractor:
         """``nn.Module.apply``, except SB3's orthogonal re-initialisation (``init_weights``).
@@ -112,3 +105,29 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
     def forward(self, observations: th.Tensor) -> th.Tensor:
         x = self.encoder(observations)
         return x if self.phi is None else self.phi.forward_member(x, self.member)
+
+
+def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0) -> dict[str, Any]:
+    """``features_extractor_kwargs`` for :class:`ICVFFeaturesExtractor` with the checkpoint's architecture
+    recorded now, so a saved model rebuilds the extractor from its zip alone."""
+    return {
+        "checkpoint": str(checkpoint),
+        "freeze": bool(freeze),
+        "member": int(member),
+        "spec": _spec_from_checkpoint(load_checkpoint(checkpoint)),
+    }
+
+
+def icvf_policy_kwargs(
+    checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0, **policy_kwargs: Any
+) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (plus any other ``policy_kwargs``), its spec
+    recorded up front so ``Algo.load`` works after the checkpoint file is deleted."""
+    taken = sorted({"features_extractor_class", "features_extractor_kwargs"} & set(policy_kwargs))
+    if taken:
+        raise TypeError(f"icvf_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
+    return {
+        **policy_kwargs,
+        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member),
+    }

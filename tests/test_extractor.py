@@ -11,9 +11,9 @@ import torch as th
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, PPO, SAC
 
-from sb3_icvf.checkpoint import load_checkpoint
+from sb3_icvf.checkpoint import dict_to_space, load_checkpoint
 from sb3_icvf.data import PassiveDataset
-from sb3_icvf.extractor import ICVFFeaturesExtractor
+from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
 from sb3_icvf.icvf import ICVF
 
 D = 8  # representation size of the test checkpoints
@@ -77,7 +77,10 @@ def _same_phi(extractor: ICVFFeaturesExtractor, phi: dict[str, th.Tensor]) -> bo
     return all(th.equal(state[k].cpu(), phi[k]) for k in phi)
 
 
-def _policy_kwargs(ckpt: str, freeze: bool = True) -> dict:
+def _policy_kwargs(ckpt: str, freeze: bool = True, *, by_hand: bool = False) -> dict:
+    """The one-line drop-in (the spec recorded up front), or the hand-written dict (no spec)."""
+    if not by_hand:
+        return icvf_policy_kwargs(ckpt, freeze=freeze, net_arch=[16])
     return {
         "features_extractor_class": ICVFFeaturesExtractor,
         "features_extractor_kwargs": {"checkpoint": ckpt, "freeze": freeze},
@@ -85,8 +88,8 @@ def _policy_kwargs(ckpt: str, freeze: bool = True) -> dict:
     }
 
 
-def _make(algo: type, env_id: str, ckpt: str, freeze: bool = True):
-    common = {"policy_kwargs": _policy_kwargs(ckpt, freeze), "seed": 0, "device": "cpu"}
+def _make(algo: type, env_id: str, ckpt: str, freeze: bool = True, *, by_hand: bool = False):
+    common = {"policy_kwargs": _policy_kwargs(ckpt, freeze, by_hand=by_hand), "seed": 0, "device": "cpu"}
     if algo is PPO:
         return PPO("MlpPolicy", env_id, n_steps=32, batch_size=32, n_epochs=2, **common)
     if algo is SAC:
@@ -210,6 +213,44 @@ def test_checkpoint_file_still_present_at_load_time(cartpole_ckpt: str, tmp_path
         assert th.equal(loaded.policy.state_dict()[k], v), k
 
 
+def test_policy_kwargs_record_the_spec_up_front(cartpole_ckpt: str, tmp_path) -> None:
+    """The spec is in the kwargs before SB3 sees them; the extractor rebuilds from it, however it is called."""
+    ckpt = _copy(cartpole_ckpt, tmp_path)
+    kwargs = icvf_policy_kwargs(ckpt, freeze=False, member=0, net_arch=[16])
+    raw = load_checkpoint(ckpt)
+    extractor_kwargs = kwargs["features_extractor_kwargs"]
+    assert kwargs["features_extractor_class"] is ICVFFeaturesExtractor and kwargs["net_arch"] == [16]
+    spec = extractor_kwargs["spec"]
+    assert sorted(spec) == ["config", "features_dim", "method", "observation_space"]
+    assert (spec["method"], spec["config"], spec["features_dim"]) == (raw["method"], raw["config"], D)
+    assert dict_to_space(spec["observation_space"]) == dict_to_space(raw["observation_space"])
+    assert extractor_kwargs["freeze"] is False and extractor_kwargs["member"] == 0
+    space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
+    first = ICVFFeaturesExtractor(space, **extractor_kwargs)
+    (tmp_path / "icvf.pt").unlink()
+    rebuilt = ICVFFeaturesExtractor(space, **extractor_kwargs)  # no file, no SB3 policy around it
+    assert rebuilt.features_dim == first.features_dim == D and rebuilt.spec is extractor_kwargs["spec"]
+    assert {k: v.shape for k, v in rebuilt.state_dict().items()} == {k: v.shape for k, v in first.state_dict().items()}
+    with pytest.raises(TypeError, match="sets .*features_extractor_class"):
+        icvf_policy_kwargs(cartpole_ckpt, features_extractor_class=ICVFFeaturesExtractor)
+    with pytest.raises(FileNotFoundError, match="checkpoint not found"):
+        icvf_policy_kwargs(tmp_path / "icvf.pt")
+
+
+def test_hand_written_kwargs_need_the_checkpoint_to_load(cartpole_ckpt: str, tmp_path) -> None:
+    """The hand-written dict still trains, saves and loads; once the file is gone the error names the fix."""
+    ckpt = _copy(cartpole_ckpt, tmp_path)
+    model = _make(PPO, "CartPole-v1", ckpt, by_hand=True)
+    model.learn(total_timesteps=64)
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    for k, v in model.policy.state_dict().items():
+        assert th.equal(loaded.policy.state_dict()[k], v), k
+    (tmp_path / "icvf.pt").unlink()
+    with pytest.raises(FileNotFoundError, match=r"checkpoint not found.*icvf_policy_kwargs"):
+        PPO.load(tmp_path / "model.zip", device="cpu")
+
+
 def test_mismatched_observation_space(pendulum_ckpt: str) -> None:
     with pytest.raises(ValueError, match=r"observation space mismatch.*\(3,\).*\(4,\)"):
         _make(PPO, "CartPole-v1", pendulum_ckpt)
@@ -222,7 +263,7 @@ def test_missing_checkpoint_without_spec(tmp_path) -> None:
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
         ICVFFeaturesExtractor(space, checkpoint=str(tmp_path / "gone.pt"))
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
-        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=_policy_kwargs(str(tmp_path / "gone.pt")), device="cpu")
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=_policy_kwargs(str(tmp_path / "gone.pt"), by_hand=True), device="cpu")
 
 
 def test_corrupt_checkpoint(tmp_path) -> None:

@@ -111,6 +111,7 @@ def test_pretrain_then_iql_on_the_checkpoint(zoo):
                       **iql_section(checkpoint=str(ckpt), representation_mode="regularised", alpha=1.0))
     main(["train", "--algo", "iql", "--env", SWEEP, "-conf", conf, "-n", "5", "-f", str(zoo["root"] / "logs_icvf"),
           "--eval-freq", "-1", "--verbose", "0"])
+    ckpt.unlink()  # the zip records the extractor's architecture: it loads without the checkpoint
     model = IQL.load(zoo["root"] / "logs_icvf" / "iql" / f"{SWEEP}_1" / f"{SWEEP}.zip")
     assert isinstance(model.policy.vf_features_extractor, ICVFFeaturesExtractor)
     assert model.representation_alpha == 1.0 and not model.policy.vf_features_extractor.freeze
@@ -163,13 +164,16 @@ def test_module_entry_point_reports_errors_in_one_line():
 def test_representation_modes(tmp_path):
     ckpt = tmp_path / "icvf.pt"
     ckpt.write_bytes(b"")
-    frozen, a0 = representation_settings(str(ckpt), None, None, None, {"net_arch": [8]})
+    unchecked = {"check_files": False}  # the structure alone; with check_files the spec is read from the file
+    frozen, a0 = representation_settings(str(ckpt), None, None, None, {"net_arch": [8]}, **unchecked)
     assert frozen["features_extractor_kwargs"] == {"checkpoint": str(ckpt), "freeze": True} and a0 == 0.0
     assert frozen["net_arch"] == [8]
-    tuned, a1 = representation_settings(str(ckpt), "finetuned", None, None, {})
+    tuned, a1 = representation_settings(str(ckpt), "finetuned", None, None, {}, **unchecked)
     assert tuned["features_extractor_kwargs"]["freeze"] is False and a1 == 0.0
-    _, a2 = representation_settings(str(ckpt), "regularized", None, None, {})
+    _, a2 = representation_settings(str(ckpt), "regularized", None, None, {}, **unchecked)
     assert a2 == 10.0
+    with pytest.raises(ValueError, match="icvf.pt"):  # an empty file is no checkpoint
+        representation_settings(str(ckpt), None, None, None, {})
     with pytest.raises(ZooConfigError, match="apply only to representation_mode: regularised"):
         representation_settings(str(ckpt), "frozen", 5.0, None, {})
     with pytest.raises(ZooConfigError, match="remove features_extractor_class"):

@@ -146,9 +146,11 @@ def representation_settings(
             f"{where}: checkpoint {checkpoint} not found (relative paths are read from {Path.cwd()}); make one with "
             "`python -m sb3_icvf.zoo pretrain --env ENV_ID -conf zoo_configs/icvf.yml -f logs/`"
         )
-    from sb3_icvf.extractor import ICVFFeaturesExtractor
+    from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_extractor_kwargs
 
     extractor_kwargs = {**policy_kwargs.get("features_extractor_kwargs", {}), "checkpoint": str(path), "freeze": mode == "frozen"}
+    if check_files:  # record the architecture now, so the saved model loads without the checkpoint
+        extractor_kwargs = {**extractor_kwargs, **icvf_extractor_kwargs(path, freeze=mode == "frozen", member=extractor_kwargs.get("member", 0))}
     kwargs = {**policy_kwargs, "features_extractor_class": ICVFFeaturesExtractor, "features_extractor_kwargs": extractor_kwargs}
     return kwargs, weight if mode == "regularised" else 0.0
 
