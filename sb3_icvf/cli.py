@@ -19,14 +19,31 @@ def _parse_value(text: str) -> Any:
 
 def _load_dataset(path: str, obs_key: str | None):
     from sb3_icvf.data import PassiveDataset
+    from sb3_icvf.data.npy_folder import is_npy_folder, load_npy_folder
 
     p = Path(path)
     if p.suffix == ".npz":
         return PassiveDataset.from_npz(p)
+    if is_npy_folder(p):
+        return load_npy_folder(p)
     return PassiveDataset.from_minari(path, obs_key=obs_key)
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
+    """Pre-train, in one process or, under torchrun, on every rank (DDP); only rank 0 logs and writes."""
+    from sb3_icvf import distributed
+
+    info = distributed.init_from_env(timeout=args.dist_timeout)
+    try:
+        return _pretrain(args, info)
+    finally:
+        distributed.shutdown()
+
+
+def _pretrain(args: argparse.Namespace, info: Any) -> int:
+    import numpy as np
+
+    from sb3_icvf import distributed
     from sb3_icvf.icvf import ICVF
 
     config: dict[str, Any] = {}
@@ -43,8 +60,20 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
             raise ValueError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
         config[key.strip()] = _parse_value(value)
-    dataset = _load_dataset(args.data, args.obs_key)
-    model = ICVF(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir)
+    if args.global_batch_size is not None:
+        if "batch_size" in config:
+            raise ValueError("give batch_size (per rank) or --global-batch-size, not both")
+        config["batch_size"] = distributed.per_rank_batch(args.global_batch_size, info.world_size)
+    dataset = distributed.on_every_rank(
+        lambda: _load_dataset(args.data, args.obs_key), f"cannot read the dataset {args.data!r}", info
+    )
+    if info.enabled and info.is_main and not isinstance(dataset.observations, np.memmap):
+        print(
+            f"sb3-icvf pretrain: every rank holds its own {dataset.observations.nbytes / 2**20:.0f} MiB copy of the "
+            "observations: an uncompressed .npz or a .npy folder is memory-mapped and shared by a node's ranks",
+            file=sys.stderr,
+        )
+    model = ICVF(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir, shard=args.shard)
     model.fit(
         args.steps,
         progress_bar=args.progress,
@@ -52,7 +81,11 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
         checkpoint_path=args.out,
         checkpoint_interval=args.checkpoint_interval,
     )
-    print(json.dumps({"checkpoint": str(args.out), "steps": model.num_timesteps, "features_dim": model.features_dim}))
+    if info.is_main:
+        summary = {"checkpoint": str(args.out), "steps": model.num_timesteps, "features_dim": model.features_dim}
+        if info.enabled:
+            summary.update(world_size=info.world_size, global_batch_size=model.global_batch_size)
+        print(json.dumps(summary))
     return 0
 
 
@@ -157,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("pretrain", help="pre-train an ICVF on a local .npz or Minari dataset (resumes --out)")
-    p.add_argument("--data", required=True, help=".npz file, Minari dataset id or Minari dataset folder")
+    p.add_argument("--data", required=True, help=".npz file, .npy folder, Minari dataset id or Minari dataset folder")
     p.add_argument("--obs-key", default=None, help="key of dict observations in a Minari dataset")
     p.add_argument("--out", required=True, help="checkpoint path (resumed from when it exists)")
     p.add_argument("--steps", type=int, required=True, help="total gradient steps")
@@ -168,6 +201,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-interval", type=int, default=1000)
     p.add_argument("--checkpoint-interval", type=int, default=10_000)
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.add_argument(
+        "--global-batch-size", type=int, default=None,
+        help="samples per step over all ranks (under torchrun: batch_size = this / world size, which must divide it)",
+    )
+    p.add_argument("--shard", action="store_true", help="under torchrun: each rank samples from its own block of episodes")
+    p.add_argument(
+        "--dist-timeout", type=float, default=None,
+        help="seconds a collective waits for a hung rank before failing (default: $SB3_ICVF_DIST_TIMEOUT or 300)",
+    )
     p.set_defaults(func=cmd_pretrain)
 
     g = sub.add_parser("gridworld", help="the exact-ICVF gridworld check (prints a JSON line)")
@@ -269,6 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, FileExistsError, KeyError, TypeError) as exc:
         print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # a failed collective (sb3_icvf.distributed.CollectiveError) names its cause
+        if type(exc).__name__ != "CollectiveError":
+            raise
+        print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

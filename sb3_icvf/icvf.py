@@ -29,6 +29,7 @@ from stable_baselines3.common.logger import HumanOutputFormat, Logger, configure
 from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
 from stable_baselines3.common.utils import get_device
 
+from sb3_icvf import distributed
 from sb3_icvf.checkpoint import (
     FORMAT,
     VERSION,
@@ -41,10 +42,12 @@ from sb3_icvf.checkpoint import (
 from sb3_icvf.data.augment import ImageAugmentation
 from sb3_icvf.data.goals import GoalSampler
 from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.data.sharding import ShardedGoalSampler, ShardPlan
 from sb3_icvf.nets import ENCODERS, VARIANTS, build_encoder, build_value_network
 from sb3_icvf.nets.icvf_heads import MonolithicICVF, MultilinearICVF
 
 METHOD = "icvf"
+_SHARED_STREAM = 2**63  # third seed word of the stream all ranks share (ranks are smaller)
 
 
 @dataclass
@@ -200,6 +203,16 @@ class ICVF:
     :class:`~sb3_icvf.data.augment.ImageAugmentation`), every training batch is augmented after
     preprocessing, with a generator seeded by ``(seed, step)`` so a resumed run sees the same batches.
     It is part of the config, hence of the checkpoint; ``sample_batch`` and inference are never augmented.
+
+    Under ``torchrun`` (a process group initialised, e.g. by :func:`sb3_icvf.distributed.init_from_env`)
+    the online network trains under DistributedDataParallel: ``batch_size`` is the per-rank batch (the
+    global batch is ``world_size x batch_size``; the loss is a batch mean, so the averaged gradient is
+    that of the global batch and the learning rate means what it means in one process). Each rank draws
+    its batches from its own stream, seeded by ``(seed, chunk, rank)``; the target follows the same
+    Polyak update on every rank. Only rank 0 logs and writes checkpoints; a checkpoint resumes at any
+    world size with the same global batch. ``shard=True`` gives each rank a block of whole episodes
+    (:mod:`sb3_icvf.data.sharding`), with the goal distribution of the whole dataset. Callbacks run on
+    every rank: one that stops training must decide alike on all of them.
     """
 
     CHUNK = 64  # batches of indices drawn per sampler call
@@ -214,6 +227,7 @@ class ICVF:
         device: th.device | str = "auto",
         verbose: int = 0,
         log_dir: str | os.PathLike | None = None,
+        shard: bool = False,
         **kwargs: Any,
     ) -> None:
         values: dict[str, Any] = {}
@@ -237,13 +251,18 @@ class ICVF:
             raise ValueError("ICVF needs a dataset or an observation_space")
         self.dataset = dataset
         self.observation_space = observation_space
-        self.device = get_device(device)
-        self.verbose = verbose
+        self.dist = distributed.current()
+        self.shard = bool(shard)
+        self.device = distributed.resolve_device(get_device(device), self.dist)
+        self.verbose = verbose if self.dist.is_main else 0
         self.num_timesteps = 0
         self.loss_history: list[float] = []
         self._pending: list[th.Tensor] = []
         th.manual_seed(self.config.seed)
-        self._chunk: tuple[int, np.ndarray, np.ndarray] | None = None  # (index, obs indices, rewards)
+        # (index, obs indices, rewards, random rows of every rank when sharded)
+        self._chunk: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
+        self._ddp: distributed.DDPValues | None = None
+        self._sharded: ShardedGoalSampler | None = None
         self.network = build_network(self.config, observation_space).to(self.device)
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
         # fused Adam: one kernel for all parameters (CPU and CUDA), several-fold cheaper on small nets
@@ -266,6 +285,8 @@ class ICVF:
 
     # ----------------------------------------------------------------- SB3-style plumbing
     def _make_logger(self, log_dir: str | os.PathLike | None) -> Logger:
+        if not self.dist.is_main:  # only rank 0 logs
+            return Logger(folder=None, output_formats=[])
         formats = ["stdout"] if self.verbose else []
         if log_dir is None:
             return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if self.verbose else [])
@@ -292,6 +313,7 @@ class ICVF:
         check_space_compatible(self.observation_space, dataset.observation_space, "ICVF model")
         self.dataset = dataset
         self._sampler = None
+        self._sharded = None
         self._chunk = None
 
     @property
@@ -305,36 +327,97 @@ class ICVF:
             )
         return self._sampler
 
-    # ----------------------------------------------------------------- training
-    def _indices(self, step: int) -> tuple[np.ndarray, np.ndarray]:
-        """Indices and rewards of the batch of gradient step ``step``.
+    @property
+    def sharding(self) -> bool:
+        """True when this rank samples from its own shard of whole episodes (``shard=True``, world size > 1)."""
+        return self.shard and self.dist.enabled
 
-        Indices are drawn ``CHUNK`` batches at a time from an RNG seeded by ``(seed, chunk)``, which
-        amortises numpy's per-call cost and makes the batch a pure function of the step: a
-        resumed run sees exactly the batches an uninterrupted one would.
+    @property
+    def sharded_sampler(self) -> ShardedGoalSampler:
+        """This rank's sampler over its shard, with the goal distribution of the whole dataset."""
+        if self.dataset is None:
+            raise ValueError("no dataset attached: pass one to ICVF(...) or use set_dataset()")
+        if self._sharded is None:
+            c = self.config
+            plan = ShardPlan.by_episode(self.dataset, self.dist.world_size)
+            self._sharded = ShardedGoalSampler(
+                self.dataset, plan, self.dist.rank, c.p_curr, c.p_traj, c.p_random, c.p_samegoal,
+                c.intent_sametraj, c.goal_mode,
+            )
+        return self._sharded
+
+    def _seed_key(self, *words: int) -> list[int]:
+        """``[seed, *words]``, plus the rank in a distributed run: each rank has its own stream."""
+        return [self.config.seed, *words, *([self.dist.rank] if self.dist.enabled else [])]
+
+    # ----------------------------------------------------------------- training
+    def _step_chunk(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Indices, rewards and (sharded) every rank's random rows of the batch of gradient step ``step``.
+
+        Indices are drawn ``CHUNK`` batches at a time from an RNG seeded by ``(seed, chunk)`` (and the rank
+        in a distributed run), which amortises numpy's per-call cost and makes the batch a pure function
+        of the step: a resumed run sees exactly the batches an uninterrupted one would.
         """
         chunk, offset = divmod(step, self.CHUNK)
+        b, k = self.config.batch_size, self.CHUNK
         if self._chunk is None or self._chunk[0] != chunk:
-            b, k = self.config.batch_size, self.CHUNK
-            gb = self.sampler.sample(k * b, np.random.default_rng([self.config.seed, chunk]))
+            rng = np.random.default_rng(self._seed_key(chunk))
+            random_rows = None
+            if self.sharding:
+                shared = np.random.default_rng([self.config.seed, chunk, _SHARED_STREAM])
+                part = self.sharded_sampler.sample(k * b, rng, shared)
+                gb, random_rows = part.batch, part.random_rows
+            else:
+                gb = self.sampler.sample(k * b, rng)
             idx = np.stack([gb.obs_idx, gb.goal_idx, gb.intent_idx, gb.next_idx]).reshape(4, k, b)
             rew = np.stack([gb.rewards, gb.masks, gb.intent_rewards, gb.intent_masks]).reshape(4, k, b)
-            self._chunk = (chunk, np.ascontiguousarray(idx.transpose(1, 0, 2)), np.ascontiguousarray(rew.transpose(1, 0, 2)))
-        _, idx, rew = self._chunk
-        return idx[offset].reshape(-1), rew[offset]
+            self._chunk = (
+                chunk,
+                np.ascontiguousarray(idx.transpose(1, 0, 2)),
+                np.ascontiguousarray(rew.transpose(1, 0, 2)),
+                random_rows,
+            )
+        _, idx, rew, random_rows = self._chunk
+        rows = None if random_rows is None else random_rows[:, :, offset * b : (offset + 1) * b]
+        return idx[offset].reshape(-1), rew[offset], None if rows is None else rows.reshape(len(rows), -1)
+
+    def _indices(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``[s; s+; s_z; s']`` (global rows) and ``(4, B)`` rewards of the batch of step ``step``."""
+        idx, rew, _ = self._step_chunk(step)
+        return idx, rew
+
+    def _gather_sharded(self, idx: np.ndarray, random_rows: np.ndarray) -> th.Tensor:
+        """Observations of a sharded batch: own rows read locally, other shards' random rows by all-to-all."""
+        sampler, b = self.sharded_sampler, self.config.batch_size
+        recv_pos, recv_counts, send_rows, send_counts = sampler.exchange_plan(random_rows)
+        local = np.ones(len(idx), dtype=bool)
+        local[b + recv_pos] = False
+        obs = np.empty((len(idx), *self.observation_space.shape), dtype=self.observation_space.dtype)
+        obs[local] = sampler.shard.get(idx[local] - sampler.lo)
+        send = th.as_tensor(sampler.shard.get(send_rows), device=self.device)
+        recv = distributed.exchange_rows(send, send_counts, recv_counts)
+        out = th.as_tensor(obs, device=self.device)
+        out[th.as_tensor(b + recv_pos, device=self.device)] = recv
+        return out
 
     def sample_batch(self, step: int | None = None) -> tuple[th.Tensor, th.Tensor]:
-        """One training batch: packed observations ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks."""
-        idx, rewards = self._indices(self.num_timesteps if step is None else step)
-        obs = th.as_tensor(self.dataset.get(idx), device=self.device)
+        """One training batch: packed observations ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks.
+
+        When sharded it is a collective (every rank must call it for the same step).
+        """
+        idx, rewards, random_rows = self._step_chunk(self.num_timesteps if step is None else step)
+        if random_rows is not None:
+            obs = self._gather_sharded(idx, random_rows)
+        else:
+            obs = th.as_tensor(self.dataset.get(idx), device=self.device)
         obs = preprocess_obs(obs, self.observation_space)
         return obs, th.as_tensor(rewards, device=self.device)
 
     def augment_batch(self, obs: th.Tensor, step: int) -> th.Tensor:
-        """``config.augmentation`` applied to a preprocessed batch, seeded by ``(seed, step)`` (identity if unset)."""
+        """``config.augmentation`` applied to a preprocessed batch, seeded by ``(seed, step)`` (and the rank) (identity if unset)."""
         if self.augmentation is None:
             return obs
-        seed = np.random.SeedSequence([self.config.seed, step]).generate_state(1, np.uint64)[0]
+        seed = np.random.SeedSequence(self._seed_key(step)).generate_state(1, np.uint64)[0]
         generator = th.Generator(device=obs.device)
         generator.manual_seed(int(seed))
         return self.augmentation(obs, generator)
@@ -345,17 +428,28 @@ class ICVF:
         As the release, the target moves towards the parameters *before* this step's update
         (the ones the loss was computed with), so the update happens before ``optimizer.step``.
         """
-        obs, rewards = self.sample_batch()
-        obs = self.augment_batch(obs, self.num_timesteps)
-        loss, info = icvf_loss(self.network, self.target_network, obs, rewards, self.config)
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        with distributed.collective_errors(self.num_timesteps, self.dist):
+            obs, rewards = self.sample_batch()
+            obs = self.augment_batch(obs, self.num_timesteps)
+            loss, info = icvf_loss(self._online_values(), self.target_network, obs, rewards, self.config)
+            self.optimizer.zero_grad(set_to_none=True)
+            weight = self.sharded_sampler.plan.loss_weight(self.dist.rank) if self.sharding else 1.0
+            (loss * weight if weight != 1.0 else loss).backward()  # DDP all-reduces (averages) here
         # Polyak averaging as SB3's polyak_update, in one fused foreach call
         with th.no_grad():  # the target must stay out of autograd (else each step chains onto the last)
             th._foreach_lerp_(self._target_params, self._online_params, self.config.tau)
         self.optimizer.step()
         info["loss"] = loss.detach()
         return info
+
+    def _online_values(self) -> MultilinearICVF | MonolithicICVF | distributed.DDPValues:
+        """The online network, or in a distributed run its DDP wrapper (built once: it broadcasts rank 0's weights)."""
+        if not self.dist.enabled:
+            return self.network
+        if self._ddp is None:
+            distributed.broadcast_module(self.target_network, info=self.dist)
+            self._ddp = distributed.DDPValues(self.network, self.device)
+        return self._ddp
 
     def _flush_losses(self) -> None:
         if self._pending:
@@ -387,6 +481,7 @@ class ICVF:
         With ``checkpoint_path``, an existing checkpoint there is resumed from, and the state is
         saved to it (atomically) every ``checkpoint_interval`` steps and at the end, so an
         interrupted run continues where it stopped and gives the same losses as an unbroken one.
+        In a distributed run rank 0 reads the checkpoint and broadcasts it, and only rank 0 writes it.
         """
         if isinstance(total_steps, bool) or not isinstance(total_steps, (int, np.integer)) or total_steps <= 0:
             raise ValueError(f"total_steps must be a positive integer, got {total_steps!r}")
@@ -399,10 +494,14 @@ class ICVF:
             raise ValueError(
                 f"the dataset has {n_trans} transitions, fewer than one batch of {self.config.batch_size}"
             )
-        if checkpoint_path is not None and Path(checkpoint_path).exists():
-            self._restore(load_checkpoint(checkpoint_path, METHOD), resume=True)
+        if self.dist.enabled:
+            self._check_ranks_agree()
+        if checkpoint_path is not None:
+            ckpt = self._read_resume(checkpoint_path)
+            if ckpt is not None:
+                self._restore(ckpt, resume=True)
         total_timesteps = total_steps  # noqa: F841  (read from locals() by SB3 callbacks, e.g. the progress bar)
-        callback = self._init_callback(callback, progress_bar)
+        callback = self._init_callback(callback, progress_bar and self.dist.is_main)
         callback.on_training_start(locals(), globals())
         self.network.train()
         t0, n0 = time.perf_counter(), self.num_timesteps
@@ -421,17 +520,44 @@ class ICVF:
         self._flush_losses()
         if checkpoint_path is not None:
             self.save(checkpoint_path)
+            distributed.barrier(self.dist)  # the checkpoint exists when fit returns, on every rank
         callback.on_training_end()
         return self
 
+    def _check_ranks_agree(self) -> None:
+        """Fail on every rank, naming the odd one, when ranks were given different configs or datasets."""
+        distributed.check_same(self.config.to_dict(), "the ICVF config", self.dist)
+        ds = self.dataset
+        shape = (len(ds), ds.num_episodes, tuple(ds.obs_shape), str(ds.observation_space.dtype))
+        distributed.check_same(shape, "the dataset (rows, episodes, observation shape, dtype)", self.dist)
+        distributed.check_same(self.shard, "shard", self.dist)
+
+    def _read_resume(self, path: str | os.PathLike) -> dict[str, Any] | None:
+        """The checkpoint at ``path`` if there is one: read by rank 0 and broadcast (other nodes need no copy)."""
+        if not self.dist.enabled:
+            return load_checkpoint(path, METHOD) if Path(path).exists() else None
+        ckpt, error = None, None
+        if self.dist.is_main and Path(path).exists():
+            try:
+                ckpt = load_checkpoint(path, METHOD)
+            except (ValueError, FileNotFoundError) as exc:
+                error = str(exc)
+        distributed.agree(error, self.dist)
+        return distributed.broadcast_object(ckpt, 0, self.dist)
+
     def _log(self, info: dict[str, th.Tensor], t0: float, n0: int) -> None:
-        recent = th.stack(self._pending).mean().item() if self._pending else float("nan")
-        self.logger.record("train/loss", recent)
-        for key in ("v", "q", "adv", "adv_positive"):
-            self.logger.record(f"train/{key}", float(info[key]))
+        recent = th.stack(self._pending).mean() if self._pending else th.tensor(float("nan"), device=self.device)
+        stats = th.stack([recent.float(), *(info[k].float() for k in ("v", "q", "adv", "adv_positive"))])
+        stats = distributed.all_reduce_mean(stats, self.dist).tolist()  # means over ranks (a collective)
+        self.logger.record("train/loss", stats[0])
+        for key, value in zip(("v", "q", "adv", "adv_positive"), stats[1:], strict=True):
+            self.logger.record(f"train/{key}", value)
         elapsed = max(time.perf_counter() - t0, 1e-9)
         self.logger.record("time/steps_per_s", (self.num_timesteps - n0) / elapsed)
         self.logger.record("time/total_steps", self.num_timesteps)
+        if self.dist.enabled:
+            self.logger.record("time/world_size", self.dist.world_size)
+            self.logger.record("time/samples_per_s", (self.num_timesteps - n0) / elapsed * self.global_batch_size)
         self.logger.dump(step=self.num_timesteps)
 
     # ----------------------------------------------------------------- inference
@@ -475,19 +601,44 @@ class ICVF:
             "num_timesteps": self.num_timesteps,
             "loss_history": th.tensor(self.loss_history, dtype=th.float64),
             "rng": {"torch": th.get_rng_state()},
+            "distributed": {
+                "world_size": self.dist.world_size,
+                "global_batch_size": self.global_batch_size,
+                "sharded": self.sharding,
+            },
         }
 
+    @property
+    def global_batch_size(self) -> int:
+        """Samples per gradient step over all ranks: ``world_size x batch_size``."""
+        return self.dist.world_size * self.config.batch_size
+
     def save(self, path: str | os.PathLike) -> Path:
-        """Write a checkpoint atomically (temp file + rename); it records config and space."""
+        """Write a checkpoint atomically (temp file + rename); it records config and space. Rank 0 only writes."""
         self._flush_losses()
+        if not self.dist.is_main:
+            return Path(path)
         return atomic_save(self._state(), path)
 
     def _restore(self, ckpt: dict[str, Any], resume: bool) -> None:
         check_space_compatible(dict_to_space(ckpt["observation_space"]), self.observation_space)
         saved = ICVFConfig.from_dict(ckpt["config"])
-        if resume and saved != self.config:
+        if resume:
+            # the per-rank batch may change with the world size; the global batch may not
             diff = {k for k in ICVFConfig.field_names() if getattr(saved, k) != getattr(self.config, k)}
-            raise ValueError(f"cannot resume: the checkpoint's config differs in {sorted(diff)}")
+            saved_world = int(ckpt.get("distributed", {}).get("world_size", 1))
+            saved_global = saved.batch_size * saved_world
+            if saved_global == self.global_batch_size:
+                diff.discard("batch_size")
+            if diff - {"batch_size"}:
+                raise ValueError(f"cannot resume: the checkpoint's config differs in {sorted(diff)}")
+            if diff:
+                raise ValueError(
+                    f"cannot resume: the checkpoint's config differs in ['batch_size']: it was trained with a "
+                    f"global batch of {saved_global} ({saved_world} x {saved.batch_size}), this run's is "
+                    f"{self.global_batch_size} ({self.dist.world_size} x {self.config.batch_size}); keep the "
+                    "global batch (sb3-icvf pretrain --global-batch-size)"
+                )
         try:
             self.network.load_state_dict(ckpt["network"])
             self.target_network.load_state_dict(ckpt.get("target_network", ckpt["network"]))

@@ -382,6 +382,22 @@ class PassiveDataset:
             None if self.context is None else self.context[:n],
         )
 
+    def rows(self, start: int, stop: int) -> PassiveDataset:
+        """Rows ``start .. stop - 1`` (a view: a memmap stays a memmap), e.g. one rank's shard of whole episodes.
+
+        ``start`` must begin an episode, so frame stacks are those of the full dataset.
+        """
+        if not 0 <= start < stop <= len(self):
+            raise ValueError(f"rows needs 0 <= start < stop <= {len(self)}, got {start}, {stop}")
+        if start > 0 and not self.episode_ends[start - 1]:
+            raise ValueError(f"row {start} does not begin an episode")
+        return self._derive(
+            self.observations[start:stop],
+            self.episode_ends[start:stop],
+            None if self.sources is None else self.sources[start:stop],
+            None if self.context is None else self.context[start:stop],
+        )
+
     def take(
         self, rows: np.ndarray, episode_ends: np.ndarray, context: np.ndarray | None = None
     ) -> PassiveDataset:
