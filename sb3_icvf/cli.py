@@ -1,4 +1,5 @@
-"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset, run the ``gridworld`` check,
+"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset (also under torchrun), ``convert`` a
+dataset to a memory-mapped .npy folder, run the ``gridworld`` check,
 ``collect`` SweepToTop, Atari or PointMaze data, turn local game ``videos`` into passive data."""
 
 from __future__ import annotations
@@ -86,6 +87,18 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
         if info.enabled:
             summary.update(world_size=info.world_size, global_batch_size=model.global_batch_size)
         print(json.dumps(summary))
+    return 0
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    """Write a dataset as a memory-mappable .npy folder, chunk by chunk (Minari is streamed per episode)."""
+    from sb3_icvf.data.npy_folder import minari_to_npy_folder, save_npy_folder
+
+    if Path(args.data).suffix == ".npz":
+        path = save_npy_folder(_load_dataset(args.data, None), args.out, overwrite=args.overwrite)
+    else:
+        path = minari_to_npy_folder(args.data, args.out, obs_key=args.obs_key, overwrite=args.overwrite)
+    print(json.dumps({"out": str(path)}))
     return 0
 
 
@@ -211,6 +224,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds a collective waits for a hung rank before failing (default: $SB3_ICVF_DIST_TIMEOUT or 300)",
     )
     p.set_defaults(func=cmd_pretrain)
+
+    cv = sub.add_parser(
+        "convert", help="a .npz or Minari dataset -> a .npy folder (memory-mapped by pretrain, shared by a node's ranks)"
+    )
+    cv.add_argument("--data", required=True, help=".npz file, Minari dataset id or Minari dataset folder")
+    cv.add_argument("--obs-key", default=None, help="key of dict observations in a Minari dataset")
+    cv.add_argument("--out", required=True, help="output folder (appears complete or not at all)")
+    cv.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    cv.set_defaults(func=cmd_convert)
 
     g = sub.add_parser("gridworld", help="the exact-ICVF gridworld check (prints a JSON line)")
     g.add_argument("--smoke", action="store_true")

@@ -26,6 +26,7 @@ from torch.nn.parallel import DistributedDataParallel
 TIMEOUT_ENV = "SB3_ICVF_DIST_TIMEOUT"
 DEFAULT_TIMEOUT_S = 300.0
 T = TypeVar("T")
+_timeout_used: float | None = None  # the timeout the process group was created with (for error messages)
 
 
 @dataclass(frozen=True)
@@ -96,8 +97,10 @@ def init_from_env(backend: str | None = None, timeout: float | None = None) -> D
     backend = backend or ("nccl" if th.cuda.is_available() else "gloo")
     if backend == "nccl":
         th.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
+    global _timeout_used
     seconds = timeout_s() if timeout is None else float(timeout)
     dist.init_process_group(backend, timeout=timedelta(seconds=seconds))
+    _timeout_used = seconds
     return current()
 
 
@@ -271,9 +274,10 @@ def collective_errors(step: int, info: DistInfo) -> Iterator[None]:
     except CollectiveError:
         raise
     except RuntimeError as exc:
+        seconds = _timeout_used if _timeout_used is not None else timeout_s()
         raise CollectiveError(
             f"rank {info.rank} of {info.world_size}: a collective operation failed at step {step}: another rank "
-            f"probably died or hung (the process-group timeout is {TIMEOUT_ENV}, {timeout_s():g} s by default; "
+            f"probably died or hung (collectives wait {seconds:g} s, set by --dist-timeout or {TIMEOUT_ENV}; "
             f"torchrun's summary names the rank that exited first). Cause: {type(exc).__name__}: {exc}"
         ) from exc
 

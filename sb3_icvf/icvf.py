@@ -632,7 +632,7 @@ class ICVF:
                 diff.discard("batch_size")
             if diff - {"batch_size"}:
                 raise ValueError(f"cannot resume: the checkpoint's config differs in {sorted(diff)}")
-            if diff:
+            if saved_global != self.global_batch_size:
                 raise ValueError(
                     f"cannot resume: the checkpoint's config differs in ['batch_size']: it was trained with a "
                     f"global batch of {saved_global} ({saved_world} x {saved.batch_size}), this run's is "
