@@ -206,6 +206,16 @@ def all_reduce_mean(tensor: th.Tensor, info: DistInfo | None = None) -> th.Tenso
     return out / info.world_size
 
 
+def all_reduce_max(tensor: th.Tensor, info: DistInfo | None = None) -> th.Tensor:
+    """The elementwise maximum of ``tensor`` over ranks (a copy), e.g. the slowest rank's timings."""
+    info = info or current()
+    if not info.enabled:
+        return tensor
+    out = tensor.detach().clone()
+    dist.all_reduce(out, op=dist.ReduceOp.MAX)
+    return out
+
+
 def barrier(info: DistInfo | None = None) -> None:
     """Wait for every rank (e.g. until rank 0 has written the final checkpoint)."""
     info = info or current()
@@ -288,6 +298,7 @@ __all__ = [
     "DistInfo",
     "TIMEOUT_ENV",
     "agree",
+    "all_reduce_max",
     "all_reduce_mean",
     "barrier",
     "broadcast_module",
