@@ -6,6 +6,7 @@ its features extractor, or to the offline learners IQL and CQLQRDQN.
 
 from sb3_icvf.algos import CQLQRDQN, IQL
 from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
+from sb3_icvf.errors import CorruptFileError
 from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
 from sb3_icvf.icvf import ICVF, PRESETS, ICVFConfig
 
@@ -13,6 +14,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CQLQRDQN",
+    "CorruptFileError",
     "ICVF",
     "IQL",
     "PRESETS",

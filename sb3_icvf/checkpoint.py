@@ -17,6 +17,7 @@ import torch as th
 from stable_baselines3.common.preprocessing import is_image_space
 
 from sb3_icvf.data.io import atomic_write
+from sb3_icvf.errors import CorruptFileError
 
 FORMAT = "sb3-icvf-checkpoint"
 VERSION = 1
@@ -73,14 +74,17 @@ def check_space_compatible(trained: gym.spaces.Box, given: gym.spaces.Space, wha
 
 
 def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[str, Any]:
-    """Read and validate a checkpoint; missing, corrupt or foreign files raise errors naming ``path``."""
+    """Read and validate a checkpoint; missing, corrupt or foreign files raise errors naming ``path``.
+
+    A file torch cannot read (truncated, corrupt, not a ``torch.save`` file) raises :class:`CorruptFileError`.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
     try:
         ckpt = th.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for truncated or foreign files
-        raise ValueError(f"{path} is not a readable sb3-icvf checkpoint ({type(exc).__name__}: {exc})") from exc
+        raise CorruptFileError.from_exception(path, "checkpoint", exc) from exc
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise ValueError(f"{path} is not an sb3-icvf checkpoint (no '{FORMAT}' format marker)")
     missing = [k for k in REQUIRED_KEYS if k not in ckpt]

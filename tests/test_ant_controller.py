@@ -216,7 +216,7 @@ def test_load_errors(tmp_path, trained):
         AntController.load(tmp_path / "missing.pt")
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"not a torch file")
-    with pytest.raises(ValueError, match="not a readable ant controller"):
+    with pytest.raises(ValueError, match="ant controller file .*garbage.pt is truncated or corrupt"):
         AntController.load(garbage)
     payload = th.load(out / "ant_controller.pt", weights_only=True)
     foreign = tmp_path / "foreign.pt"

@@ -10,6 +10,7 @@ import pytest
 from gymnasium import spaces
 
 from sb3_icvf.data.dqn_replay import list_replay_checkpoints, load_dqn_replay, replay_file
+from sb3_icvf.errors import CorruptFileError
 
 SHAPE = (6, 5)  # small frames keep the files tiny; the loader takes any (M, H, W) uint8
 
@@ -203,14 +204,14 @@ def test_errors_name_the_problem(tmp_path) -> None:
     rewrite("$store$_observation", obs)
 
     replay_file(tmp_path, "$store$_action", 0).write_bytes(b"not gzip")
-    with pytest.raises(ValueError, match=r"action_ckpt.0.gz is not a gzipped numpy array"):
+    with pytest.raises(ValueError, match=r"action_ckpt.0.gz is truncated or corrupt \(not a gzipped numpy array"):
         load_dqn_replay(tmp_path, 0)
     raw = gzip.compress(np.lib.format.magic(1, 0) + b"\x00")
     replay_file(tmp_path, "$store$_action", 0).write_bytes(raw)
-    with pytest.raises(ValueError, match="is not a gzipped numpy array"):
+    with pytest.raises(CorruptFileError, match="is truncated or corrupt \\(not a gzipped numpy array"):
         load_dqn_replay(tmp_path, 0)
     rewrite("$store$_action", buffer.store["action"])
     full = gzip.decompress(replay_file(tmp_path, "$store$_observation", 0).read_bytes())
     replay_file(tmp_path, "$store$_observation", 0).write_bytes(gzip.compress(full[: len(full) // 2]))
-    with pytest.raises(ValueError, match="is truncated"):
+    with pytest.raises(CorruptFileError, match="observation_ckpt.0.gz is truncated or corrupt .*ends inside frame"):
         load_dqn_replay(tmp_path, 0)

@@ -269,7 +269,7 @@ def test_missing_checkpoint_without_spec(tmp_path) -> None:
 def test_corrupt_checkpoint(tmp_path) -> None:
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00" * 100)
-    with pytest.raises(ValueError, match="is not a readable sb3-icvf checkpoint"):
+    with pytest.raises(ValueError, match="checkpoint .*bad.pt is truncated or corrupt"):
         ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=str(bad))
 
 

@@ -356,7 +356,7 @@ def test_missing_checkpoint(tmp_path) -> None:
 def test_corrupt_checkpoint(tmp_path) -> None:
     path = tmp_path / "corrupt.pt"
     path.write_bytes(np.random.default_rng(0).bytes(4096))
-    with pytest.raises(ValueError, match="is not a readable sb3-icvf checkpoint"):
+    with pytest.raises(ValueError, match="checkpoint .* is truncated or corrupt"):
         ICVF.load(path)
     foreign = tmp_path / "foreign.pt"
     th.save({"weights": th.zeros(3)}, foreign)
@@ -370,7 +370,7 @@ def test_truncated_checkpoint(trained: tuple[ICVF, str], tmp_path) -> None:
     with open(path, "rb") as f:
         data = f.read()
     cut.write_bytes(data[: len(data) // 2])
-    with pytest.raises(ValueError, match="is not a readable sb3-icvf checkpoint"):
+    with pytest.raises(ValueError, match="checkpoint .* is truncated or corrupt"):
         ICVF.load(cut)
 
 

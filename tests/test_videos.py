@@ -196,7 +196,10 @@ def test_bad_videos(videos) -> None:
     writer.release()  # no frame written
     (videos / "junk.mkv").write_bytes(b"\x00" * 100)
     for video_id in ("empty", "junk"):
-        with pytest.raises(VideoReadError, match=rf"video '{video_id}' \({video_id}\.\w+\) (is empty|cannot be opened)"):
+        with pytest.raises(
+            VideoReadError,
+            match=rf"video '{video_id}' \({video_id}\.\w+\) is empty|{video_id}\.\w+ is truncated or corrupt \(video '{video_id}'",
+        ):
             ingest_videos([VideoSpec(video_id)], videos, strict=True)
     result = ingest_videos([VideoSpec("empty"), VideoSpec("junk"), VideoSpec("b")], videos)
     assert [v for v, _ in result.skipped] == ["empty", "junk"] and len(result.dataset) == 30

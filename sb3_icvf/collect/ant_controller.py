@@ -20,6 +20,7 @@ import torch as th
 
 from envs.maze.ant_direction import ANT_OBS_DIM, CONTROLLER_OBS_DIM, controller_observation
 from sb3_icvf.checkpoint import atomic_save
+from sb3_icvf.errors import CorruptFileError
 
 FORMAT = "sb3-icvf-ant-controller"
 VERSION = 1
@@ -128,9 +129,7 @@ class AntController:
         try:
             payload = th.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:  # torch raises many types for truncated or foreign files
-            raise ValueError(
-                f"{path} is not a readable ant controller file ({type(exc).__name__}: {exc})"
-            ) from exc
+            raise CorruptFileError.from_exception(path, "ant controller file", exc) from exc
         if not isinstance(payload, dict):
             raise ValueError(f"{path} is not an ant controller file (holds a {type(payload).__name__})")
         return cls(payload, source=str(path))

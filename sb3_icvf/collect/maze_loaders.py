@@ -313,7 +313,7 @@ def load_d4rl_maze(
     parts: dict[str, list[np.ndarray]] = {
         k: [] for k in ("rows", "goals", "actions", "rewards", "terms", "truncs")
     }
-    for episode in dataset.iterate_episodes():
+    for episode in io.minari_episodes(dataset):
         obs = {k: np.asarray(episode.observations[k]) for k in keys}
         steps = len(episode.rewards)
         if any(len(v) != steps + 1 for v in obs.values()):

@@ -46,6 +46,10 @@ from tqdm.auto import tqdm
 
 from sb3_icvf.data.offline import OfflineDataset, rows_for_transitions
 from sb3_icvf.data.passive import PassiveDataset, episode_first_rows
+from sb3_icvf.errors import CorruptFileError
+
+#: What a truncated or corrupt replay file is called in errors (CorruptFileError names the file).
+_REPLAY = "DQN-Replay file"
 
 STORE_PREFIX = "$store$_"
 #: The array names of one checkpoint, as Dopamine names its files ``{name}_ckpt.{N}.gz``.
@@ -89,7 +93,7 @@ def _open_npy(path: Path) -> Iterator[tuple[IO[bytes], tuple[int, ...], np.dtype
             else:
                 raise ValueError(f"unsupported .npy format version {version}")
         except (OSError, EOFError, ValueError, zlib.error) as exc:
-            raise ValueError(f"{path} is not a gzipped numpy array (np.save inside gzip): {exc}") from exc
+            raise CorruptFileError(path, _REPLAY, f"not a gzipped numpy array (np.save inside gzip): {exc}") from exc
         if fortran:
             raise ValueError(f"{path} holds a Fortran-ordered array; Dopamine writes C order")
         if dtype.hasobject:
@@ -104,9 +108,9 @@ def _read_array(path: Path) -> np.ndarray:
         try:
             data = f.read(count * dtype.itemsize)
         except (OSError, EOFError, zlib.error) as exc:
-            raise ValueError(f"{path} is corrupt: {exc}") from exc
+            raise CorruptFileError.from_exception(path, _REPLAY, exc) from exc
     if len(data) != count * dtype.itemsize:
-        raise ValueError(f"{path} is truncated: {len(data)} of {count * dtype.itemsize} data bytes")
+        raise CorruptFileError(path, _REPLAY, f"{len(data)} of {count * dtype.itemsize} data bytes")
     return np.frombuffer(data, dtype=dtype).reshape(shape)
 
 
@@ -269,11 +273,13 @@ def _fill_frames(layout: _Layout, out: np.ndarray, bar: Any, chunk_rows: int) ->
                         break
                     got += n
             except (OSError, EOFError, zlib.error) as exc:
-                raise ValueError(f"{layout.obs_path} is corrupt: {exc}") from exc
+                raise CorruptFileError.from_exception(layout.obs_path, _REPLAY, exc) from exc
             if got != len(view):
-                raise ValueError(
-                    f"{layout.obs_path} is truncated: its header announces {layout.n_slots} frames but the data "
-                    f"ends inside frame {start + got // (h * w)}"
+                raise CorruptFileError(
+                    layout.obs_path,
+                    _REPLAY,
+                    f"its header announces {layout.n_slots} frames but the data ends inside frame "
+                    f"{start + got // (h * w)}",
                 )
             chunk = buf[:count]
             lo, hi = np.searchsorted(sorted_slots, [start, start + count])

@@ -1,7 +1,9 @@
 """Readers and writers behind the passive and offline datasets: npz and local Minari.
 
 npz writes are atomic (temporary file in the target directory, then ``os.replace``); uncompressed npz
-members can be memory-mapped. Minari is imported lazily so the package works without it.
+members can be memory-mapped. Minari is imported lazily so the package works without it. A file that
+exists but cannot be read (truncated, corrupt, another format) raises :class:`~sb3_icvf.errors.CorruptFileError`
+naming it, never the reader's own exception (``zipfile.BadZipFile``, h5py's ``OSError``, ...).
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ import shutil
 import struct
 import warnings
 import zipfile
+import zlib
 from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 from gymnasium import spaces
+
+from sb3_icvf.errors import CorruptFileError
 
 _ZIP_LOCAL_HEADER = b"PK\x03\x04"
 _ZIP_LOCAL_HEADER_SIZE = 30
@@ -81,9 +86,39 @@ def _check_file(path: str | os.PathLike) -> Path:
     return path
 
 
+_NPZ = "npz file"
+#: What numpy and zipfile raise on a truncated or corrupt npz (numpy's format parser also raises ValueError).
+_NPZ_READ_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, struct.error)
+
+
+@contextlib.contextmanager
+def _npz_errors(path: Path) -> Iterator[None]:
+    """Turn what reading a truncated or corrupt npz raises into a CorruptFileError naming ``path``."""
+    try:
+        yield
+    except CorruptFileError:
+        raise
+    except _NPZ_READ_ERRORS as exc:
+        raise CorruptFileError.from_exception(path, _NPZ, exc) from exc
+    except ValueError as exc:
+        if "Object arrays cannot be loaded" in str(exc):  # intact, but holds Python objects
+            raise ValueError(f"{path} holds object arrays, which are never loaded (allow_pickle=False)") from exc
+        raise CorruptFileError.from_exception(path, _NPZ, exc) from exc
+
+
+def _open_npz(path: str | os.PathLike) -> Any:
+    """``np.load`` of an npz archive (an ``NpzFile``), CorruptFileError when ``path`` is not a readable one."""
+    path = _check_file(path)
+    with _npz_errors(path):
+        npz = np.load(path, allow_pickle=False)
+    if not isinstance(npz, np.lib.npyio.NpzFile):
+        raise CorruptFileError(path, _NPZ, "it holds a single .npy array, not an npz archive")
+    return npz
+
+
 def npz_keys(path: str | os.PathLike) -> list[str]:
     """Names of the arrays in an npz file, without reading them."""
-    with np.load(_check_file(path), allow_pickle=False) as npz:
+    with _open_npz(path) as npz:
         return list(npz.files)
 
 
@@ -94,7 +129,7 @@ def npz_memmap(path: str | os.PathLike, key: str) -> np.memmap | None:
     in the zip (its local header) and maps the file at that offset.
     """
     path = _check_file(path)
-    with zipfile.ZipFile(path) as zf:
+    with _npz_errors(path), zipfile.ZipFile(path) as zf:
         names = set(zf.namelist())
         member = f"{key}.npy" if f"{key}.npy" in names else key
         if member not in names:
@@ -102,11 +137,11 @@ def npz_memmap(path: str | os.PathLike, key: str) -> np.memmap | None:
         info = zf.getinfo(member)
     if info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 0x1:  # compressed or encrypted
         return None
-    with open(path, "rb") as f:
+    with _npz_errors(path), open(path, "rb") as f:
         f.seek(info.header_offset)
         header = f.read(_ZIP_LOCAL_HEADER_SIZE)
         if header[:4] != _ZIP_LOCAL_HEADER:
-            raise ValueError(f"corrupt zip local header for {member!r} in {path}")
+            raise CorruptFileError(path, _NPZ, f"bad zip local header for {member!r}")
         name_len, extra_len = struct.unpack("<HH", header[26:30])
         f.seek(info.header_offset + _ZIP_LOCAL_HEADER_SIZE + name_len + extra_len)
         version = np.lib.format.read_magic(f)
@@ -119,7 +154,11 @@ def npz_memmap(path: str | os.PathLike, key: str) -> np.memmap | None:
         offset = f.tell()
     if dtype.hasobject or int(np.prod(shape)) == 0:
         return None
-    return np.memmap(path, dtype=dtype, mode="r", shape=shape, order="F" if fortran else "C", offset=offset)
+    member_end = info.header_offset + _ZIP_LOCAL_HEADER_SIZE + name_len + extra_len + info.file_size
+    if offset + int(np.prod(shape)) * dtype.itemsize > member_end:
+        raise CorruptFileError(path, _NPZ, f"member {member!r} is shorter than its array header says")
+    with _npz_errors(path):
+        return np.memmap(path, dtype=dtype, mode="r", shape=shape, order="F" if fortran else "C", offset=offset)
 
 
 def read_npz(
@@ -131,13 +170,16 @@ def read_npz(
     """
     path = _check_file(path)
     out: dict[str, np.ndarray] = {}
-    with np.load(path, allow_pickle=False) as npz:
+    with _open_npz(path) as npz:
         present = list(npz.files)
         for key in present if keys is None else keys:
             if key not in present:
                 raise KeyError(f"{path} has no array {key!r}; keys present: {present}")
             mapped = npz_memmap(path, key) if key in mmap_keys else None
-            out[key] = mapped if mapped is not None else npz[key]
+            if mapped is None:
+                with _npz_errors(path):
+                    mapped = npz[key]
+            out[key] = mapped
     return out
 
 
@@ -181,17 +223,56 @@ def open_minari(dataset_id_or_path: str | os.PathLike) -> Any:
     candidate = Path(dataset_id_or_path)
     for data_path in (candidate / "data", candidate):
         if (data_path / "metadata.json").is_file():
-            return minari.MinariDataset(data_path)
+            with minari_errors(data_path):
+                return minari.MinariDataset(data_path)
     if isinstance(dataset_id_or_path, os.PathLike):
         raise FileNotFoundError(f"no Minari dataset directory at {candidate} (expected data/metadata.json)")
     dataset_id = str(dataset_id_or_path)
     try:
-        return minari.load_dataset(dataset_id)
+        with minari_errors(Path(get_dataset_path(dataset_id)) / "data"):
+            return minari.load_dataset(dataset_id)
     except FileNotFoundError as e:
         raise FileNotFoundError(
             f"unknown Minari dataset {dataset_id!r}: not a dataset directory and not found under "
             f"{get_dataset_path()} (set MINARI_DATASETS_PATH); local datasets: {_local_minari_ids()}"
         ) from e
+
+
+_MINARI = "Minari dataset file"
+
+
+def _minari_culprit(data_path: Path, exc: BaseException) -> Path:
+    """The file of a Minari dataset that ``exc`` most likely came from: its metadata or its data file."""
+    if isinstance(exc, json.JSONDecodeError):
+        return data_path / "metadata.json"
+    data_files = sorted(p for p in data_path.glob("*") if p.is_file() and p.name != "metadata.json")
+    return data_files[0] if len(data_files) == 1 else data_path
+
+
+@contextlib.contextmanager
+def minari_errors(data_path: str | os.PathLike) -> Iterator[None]:
+    """Turn what Minari (h5py, pyarrow, json) raises on a truncated or corrupt dataset into a
+    CorruptFileError naming the file; a missing dataset stays a FileNotFoundError."""
+    try:
+        yield
+    except (CorruptFileError, FileNotFoundError):
+        raise
+    except (OSError, ValueError, KeyError, EOFError) as exc:
+        if not Path(data_path).is_dir():  # no dataset there: nothing is corrupt (e.g. a malformed id)
+            raise
+        raise CorruptFileError.from_exception(_minari_culprit(Path(data_path), exc), _MINARI, exc) from exc
+
+
+def minari_episodes(dataset: Any) -> Iterator[Any]:
+    """``dataset.iterate_episodes()``, a truncated or corrupt data file raising CorruptFileError naming it."""
+    data_path = Path(getattr(dataset.storage, "data_path", "."))
+    episodes = iter(dataset.iterate_episodes())
+    while True:
+        with minari_errors(data_path):
+            episode = next(episodes, None)
+        if episode is None:
+            return
+        yield episode
 
 
 def _minari_summary(dataset: Any) -> dict[str, Any]:
@@ -296,7 +377,7 @@ def _read_minari(
             "truncations": np.empty(n_steps, dtype=bool),
         }
     row = step = 0
-    for episode in dataset.iterate_episodes():
+    for episode in minari_episodes(dataset):
         obs = episode.observations[obs_key] if keys is not None else episode.observations
         obs = np.asarray(obs)
         if len(obs) != len(episode.rewards) + 1:

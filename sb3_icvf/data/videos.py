@@ -19,6 +19,11 @@ fitted per video to ``cv2.cvtColor``'s BGR to gray, where that reproduces it, el
 only grabbed, never converted. A video is one episode (a terminal at its end only), its frames labelled
 with the video as their source; observations are ``frame_stack`` frames stacked by index. Manifests are
 YAML (a list of rows, or a mapping with a ``videos`` list) or CSV (a header row of column names).
+
+A video file that exists but cannot be opened, announces frames of which none decodes, or ends well before
+the frame count its container announces (:data:`TRUNCATION_TOLERANCE`) raises :class:`CorruptVideoError`
+naming the file ("truncated or corrupt"); the first two are skipped like a missing video unless ``strict``,
+the last is always an error (its frames are partly decoded by then).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ import yaml
 from tqdm.auto import tqdm
 
 from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.errors import CorruptFileError
 
 MANIFEST_COLUMNS = ("game", "video_id", "clip_window", "start_frame", "end_frame", "frame_skip")
 #: Other spellings accepted in manifest headers (the paper's table says "Video Link"), after normalising
@@ -53,6 +59,9 @@ VIDEO_EXTENSIONS = ("mp4", "webm", "mkv")
 FRAME_SKIPS = (1, 2, 4)
 YAML_KEYS = ("videos", "description", "source")
 _MAX_INITIAL_FRAMES = 1 << 17
+#: A decode that stops more than max(frames, fraction x announced) frames before the end the container
+#: announces means a truncated file; container counts are estimates (duration x fps), hence the slack.
+TRUNCATION_TOLERANCE = (10, 0.02)
 _ID_PATTERN = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -67,6 +76,16 @@ def _import_cv2() -> Any:
 
 class VideoReadError(ValueError):
     """A video file that is missing, cannot be opened or holds no frames (skipped unless ``strict``)."""
+
+
+class CorruptVideoError(CorruptFileError, VideoReadError):
+    """A video file that exists but is truncated or corrupt: a :class:`CorruptFileError` naming the file and
+    a :class:`VideoReadError` (skipped unless ``strict`` when found on opening)."""
+
+
+def _corrupt_video(spec: VideoSpec, path: Path, why: str) -> CorruptVideoError:
+    """The error for video ``spec`` at ``path`` that is truncated or corrupt, ``why`` saying how it shows."""
+    return CorruptVideoError(path, "video file", f"video {spec.video_id!r}: {why}")
 
 
 def _int(value: Any, name: str, where: str) -> int:
@@ -253,12 +272,17 @@ def _open(spec: VideoSpec, video_dir: Path) -> _Opened:
     if path is None:
         tried = ", ".join(f"{spec.video_id}.{ext}" for ext in VIDEO_EXTENSIONS)
         raise VideoReadError(f"video {spec.video_id!r} not found in {video_dir} (looked for {tried})")
+    if path.stat().st_size == 0:
+        raise _corrupt_video(spec, path, "the file is empty (0 bytes)")
     capture = cv2.VideoCapture(str(path))
     if not capture.isOpened():
-        raise VideoReadError(f"video {spec.video_id!r} ({path.name}) cannot be opened by OpenCV")
+        raise _corrupt_video(spec, path, "OpenCV cannot open it (or this OpenCV build lacks its codec)")
     ok, first = capture.read()
     if not ok or first is None or first.size == 0:
+        announced = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         capture.release()
+        if announced > 0:
+            raise _corrupt_video(spec, path, f"its container announces {announced} frames but none decodes")
         raise VideoReadError(f"video {spec.video_id!r} ({path.name}) is empty: no frame could be decoded")
     if first.ndim != 3 or first.shape[2] != 3:
         capture.release()
@@ -354,9 +378,26 @@ def _decode(video: _Opened, out: _Output, size: int, bar: Any, luma: bool = True
     if lut is not None:  # OpenCV notes the planar format once, on the first read: that is the point here
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     try:
-        return _decode_frames(video, cap, out, size, bar, pending, lut, (h, w))
+        read, written = _decode_frames(video, cap, out, size, bar, pending, lut, (h, w))
     finally:
         cv2.utils.logging.setLogLevel(level)
+    _check_complete(video, read)
+    return read, written
+
+
+def _check_complete(video: _Opened, read: int) -> None:
+    """CorruptVideoError when decoding stopped well before the end the container announces (a truncated
+    file); a manifest ``end_frame`` before that end, or an unknown count, is no evidence."""
+    announced = video.frame_count
+    if announced <= 0:
+        return
+    end = announced if video.spec.end_frame is None else min(announced, video.spec.end_frame)
+    frames, fraction = TRUNCATION_TOLERANCE
+    slack = max(frames, int(np.ceil(fraction * announced)), video.spec.frame_skip)
+    if read < end - slack:
+        raise _corrupt_video(
+            video.spec, video.path, f"its container announces {announced} frames but decoding stopped after {read}"
+        )
 
 
 def _decode_frames(
@@ -397,6 +438,7 @@ def _decode_frames(
 
     while position < start:
         if advance(retrieve=False) is None:
+            _check_complete(video, position)  # a truncated file says so, not that it is short
             raise ValueError(
                 f"video {spec.video_id!r} ({video.path.name}) has only {position} frames, fewer than its "
                 f"start frame {start}"
@@ -595,7 +637,9 @@ __all__ = [
     "COLUMN_ALIASES",
     "FRAME_SKIPS",
     "MANIFEST_COLUMNS",
+    "TRUNCATION_TOLERANCE",
     "VIDEO_EXTENSIONS",
+    "CorruptVideoError",
     "IngestResult",
     "VideoReadError",
     "VideoSpec",
