@@ -37,11 +37,14 @@ from scripts.bench_pretrain import image_model, state_model  # noqa: E402
 def _block(model: Any, steps: int, no_sync: bool = False) -> float:
     """Seconds per step of ``steps`` train steps (optionally without DDP's all-reduce)."""
     ctx = model._ddp.ddp.no_sync() if no_sync and model._ddp is not None else contextlib.nullcontext()
+    sync = th.cuda.synchronize if model.device.type == "cuda" else (lambda: None)  # GPU kernels run async
+    sync()
     distributed.barrier(model.dist)
     t = time.perf_counter()
     with ctx:
         for _ in range(steps):
             model.train_step()
+    sync()
     return (time.perf_counter() - t) / steps
 
 
@@ -64,8 +67,13 @@ def _measure(rank: int, config: str, batch: int | None, steps: int, warmup: int)
         model = type(model)(model.dataset, {**model.config.to_dict(), "batch_size": batch})
     for _ in range(warmup):
         model.train_step()
-    step = min(_block(model, steps) for _ in range(3))
-    nosync = min(_block(model, steps, no_sync=True) for _ in range(3)) if model.dist.enabled else step
+    step_times, nosync_times = [], []
+    for _ in range(3):  # interleaved, so a change in the machine's load hits both alike
+        step_times.append(_block(model, steps))
+        if model.dist.enabled:
+            nosync_times.append(_block(model, steps, no_sync=True))
+    step = min(step_times)
+    nosync = min(nosync_times) if nosync_times else step
     reduce_s = _allreduce_s(model, max(steps, 5))
     step, nosync, reduce_s = distributed.all_reduce_max(th.tensor([step, nosync, reduce_s]), model.dist).tolist()
     return {
@@ -119,7 +127,9 @@ def run_world(world: int, config: str, batch: int | None, steps: int, warmup: in
         "global_batch": out["per_rank_batch"] * world,
         "steps_per_s": 1 / step,
         "samples_per_s": out["per_rank_batch"] * world / step,
-        "allreduce_share_nosync": max(0.0, 1 - out["nosync_s"] / step),
+        "step_s": step,
+        "nosync_step_s": out["nosync_s"],
+        "allreduce_share_nosync": 1 - out["nosync_s"] / step,  # negative: within the machine's noise
         "allreduce_share_direct": out["allreduce_s"] / step,
         "params": out["params"],
     }
@@ -150,6 +160,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         share = f"{r['allreduce_share_nosync']:.0%} / {r['allreduce_share_direct']:.0%}"
         print(f"{r['config']:<7}{r['world_size']:>6}{batch:>12}{r['steps_per_s']:>10.2f}{r['samples_per_s']:>11.0f}{share:>24}")
     print("all-reduce share: 1 - t(no_sync)/t(step) / t(all_reduce of the gradients)/t(step); one torch thread per rank")
+    print("(a negative or zero no_sync share is below the noise of a loaded machine)")
     if args.json:
         write_json(args.json, {"rows": rows, "cpu_count": os.cpu_count(), "torch": th.__version__})
     return rows
