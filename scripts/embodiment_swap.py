@@ -13,23 +13,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from sb3_icvf.experiments.common import apply_overrides  # noqa: E402
 from sb3_icvf.experiments.embodiment_swap import SwapConfig, run_embodiment_swap  # noqa: E402
-
-
-def apply_overrides(values: dict, overrides: list[str]) -> dict:
-    """Set ``a.b=value`` entries (values parsed as YAML) in the nested config dict; unknown keys fail later."""
-    for item in overrides:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set needs KEY=VALUE, got {item!r}")
-        *parents, leaf = key.split(".")
-        node = values
-        for p in parents:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise SystemExit(f"--set {key}: {p!r} is not a section")
-        node[leaf] = yaml.safe_load(raw)
-    return values
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +27,10 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(args.config)
     if not path.is_file():
         parser.error(f"config {path} does not exist")
-    cfg = SwapConfig.from_dict(apply_overrides(yaml.safe_load(path.read_text()) or {}, args.set))
+    try:
+        cfg = SwapConfig.from_dict(apply_overrides(yaml.safe_load(path.read_text()) or {}, args.set))
+    except ValueError as err:
+        parser.error(str(err))
     if args.workers is not None:
         cfg.workers = args.workers
     out = args.out or f"results/{cfg.name}"

@@ -163,7 +163,7 @@ def test_script_overrides_and_missing_config(tmp_path: Path) -> None:
     cfg = es.SwapConfig.from_dict(values)
     assert cfg.downstream.alpha == 1 and cfg.seeds == [100, 101]
     assert es.arm_setting(cfg.downstream, "icvf_cross")["mode"] == "frozen"
-    with pytest.raises(SystemExit, match="KEY=VALUE"):
+    with pytest.raises(ValueError, match="KEY=VALUE"):
         script.apply_overrides({}, ["alpha"])
     with pytest.raises(ValueError, match="unknown downstream keys"):
         es.SwapConfig.from_dict(script.apply_overrides({}, ["downstream.alfa=1"]))

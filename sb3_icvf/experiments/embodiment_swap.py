@@ -19,16 +19,11 @@ Arms are registry entries (:data:`ARMS`, :func:`register_arm`), so further metho
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import hashlib
-import io
 import json
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +33,22 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.common import (
+    choice as _choice,
+)
+from sb3_icvf.experiments.common import (
+    code_version,
+    map_jobs,
+    plot_learning_curves,
+    read_metrics,
+    sections_from_dict,
+    summary_entries,
+    train_offline_unit,
+    write_metrics_csv,
+)
+from sb3_icvf.experiments.common import (
+    config_key as _key,
+)
 
 TASK = "gripper"
 TARGET = "Gripper"
@@ -83,19 +94,6 @@ def register_arm(name: str, spec: ArmSpec) -> None:
     if spec.labelled not in ("subsample", "all", "expert") or spec.learner not in LEARNERS:
         raise ValueError(f"bad arm spec {spec}")
     ARMS[name] = spec
-
-
-def _check_keys(values: dict[str, Any], cls: type, where: str) -> None:
-    valid = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ValueError(f"unknown {where} keys {unknown}; valid keys: {valid}")
-
-
-def _choice(value: str, valid: Sequence[str], what: str) -> str:
-    if value not in valid:
-        raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
-    return value
 
 
 @dataclass
@@ -196,15 +194,8 @@ class SwapConfig:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SwapConfig:
         """Build from nested dicts, naming unknown keys at every level."""
-        values = dict(values)
-        _check_keys(values, cls, "experiment config")
-        parts = {"data": DataConfig, "pretrain": PretrainConfig, "downstream": DownstreamConfig}
-        for key, sub in parts.items():
-            if key in values:
-                section = dict(values[key] or {})
-                _check_keys(section, sub, f"{key}")
-                values[key] = sub(**section)
-        return cls(**values)
+        return sections_from_dict(cls, values, {"data": DataConfig, "pretrain": PretrainConfig,
+                                                "downstream": DownstreamConfig})
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> SwapConfig:
@@ -218,24 +209,6 @@ class SwapConfig:
 
 
 # ----------------------------------------------------------------------------------- caching
-def code_version(*modules: str) -> str:
-    """A hash of the source files of ``modules`` (packages hash every .py file under them)."""
-    import importlib
-
-    digest = hashlib.sha1()
-    for name in modules:
-        mod = importlib.import_module(name)
-        path = Path(mod.__file__)  # type: ignore[arg-type]
-        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
-        for f in files:
-            digest.update(f.read_bytes())
-    return digest.hexdigest()[:12]
-
-
-def _key(obj: Any) -> str:
-    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
-
-
 DATA_CODE = ("envs.sweep", "sb3_icvf.collect.sweep")
 PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
 
@@ -409,10 +382,9 @@ def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
 def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> dict[str, Any]:
     """Train and evaluate one (arm, seed); reuses a finished unit of the same key."""
     import torch as th
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_icvf.algos import IQL
-    from sb3_icvf.extractor import ICVFFeaturesExtractor
+    from sb3_icvf.extractor import icvf_policy_kwargs
 
     th.set_num_threads(1)
     cfg = SwapConfig.from_dict(cfg_dict)
@@ -436,11 +408,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
     if spec.passive:
         ckpt = pretrain_path(cfg, arm, seed)
-        policy_kwargs.update(
-            features_extractor_class=ICVFFeaturesExtractor,
-            features_extractor_kwargs={"checkpoint": str(ckpt), "freeze": setting["mode"] == "frozen"},
-            share_features_extractor=setting["placement"] == "shared",
-        )
+        policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
+                                           share_features_extractor=setting["placement"] == "shared")
         if setting["mode"] == "regularised":
             bodies = spec.passive
             passives = [load_embodiment(Path(cfg.cache_dir), cfg.data, b)[1].passive() for b in bodies]
@@ -449,48 +418,32 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
             passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
             extra = {"passive_dataset": passive, "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
-    # the model is saved (atomically) at every evaluation; a stopped unit resumes from the last one
-    partial = Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{key}.zip"
-    partial_rows = partial.with_suffix(".json")
-    rows: list[dict[str, Any]] = []
-    if partial.exists() and partial_rows.exists():
+
+    def build() -> Any:
+        return IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
+                   **iql_kwargs, **extra)
+
+    def resume(partial: Path) -> Any:
         model = IQL.load(partial, env=env, device="cpu")
         model.set_dataset(data)
         if extra:
             model.set_passive_dataset(extra["passive_dataset"], extra["representation_alpha"])
-        rows = json.loads(partial_rows.read_text())["rows"]
-    else:
-        model = IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
-                    **iql_kwargs, **extra)
-    t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
+        return model
 
-    class _Eval(BaseCallback):
-        def _on_step(self) -> bool:
-            if self.num_timesteps % dcfg.eval_interval == 0 or self.num_timesteps == steps:
-                mean, std = evaluate(self.model, cfg)
-                rows.append({"seed": seed, "arm": arm, "step": self.num_timesteps, "eval_score": mean,
-                             "eval_score_std": std, "seconds": round(time.perf_counter() - t0, 1)})
-                if self.num_timesteps < steps:
-                    tmp = partial.with_name(partial.stem + ".tmp.zip")
-                    tmp.parent.mkdir(parents=True, exist_ok=True)
-                    self.model.save(tmp)
-                    os.replace(tmp, partial)
-                    write_json(partial_rows, {"key": key, "rows": rows})
-            return True
-
-    remaining = steps - model.num_timesteps
-    if remaining > 0:
-        model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
-    if not rows or rows[-1]["step"] != steps:
+    def score(model: Any) -> dict[str, float]:
         mean, std = evaluate(model, cfg)
-        rows.append({"seed": seed, "arm": arm, "step": steps, "eval_score": mean, "eval_score_std": std,
-                     "seconds": round(time.perf_counter() - t0, 1)})
+        return {"eval_score": mean, "eval_score_std": std}
+
+    # the model is saved (atomically) at every evaluation; a stopped unit resumes from the last one
+    rows = train_offline_unit(
+        key=key, partial=Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{key}.zip", steps=steps,
+        eval_interval=dcfg.eval_interval, build=build, resume=resume, evaluate=score,
+        row={"seed": seed, "arm": arm},
+    )
     env.close()
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
               "final": rows[-1]["eval_score"], "rows": rows}
     write_json(path, result)
-    partial.unlink(missing_ok=True)
-    partial_rows.unlink(missing_ok=True)
     return result
 
 
@@ -592,30 +545,7 @@ def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
 
 def plot_curves(rows: list[dict[str, Any]], arms: Sequence[str], path: Path) -> None:
     """Mean +- std over seeds of eval_score against gradient steps, one line per arm."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for arm in arms:
-        steps = sorted({r["step"] for r in rows if r["arm"] == arm})
-        if not steps:
-            continue
-        vals = [[r["eval_score"] for r in rows if r["arm"] == arm and r["step"] == s] for s in steps]
-        m = np.array([np.mean(v) for v in vals])
-        sd = np.array([np.std(v) for v in vals])
-        ax.plot(steps, m, marker="o", label=arm)
-        ax.fill_between(steps, m - sd, m + sd, alpha=0.15)
-    ax.set_xlabel("gradient steps")
-    ax.set_ylabel("eval_score (TestLayout)")
-    ax.set_ylim(0, 1)
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_write(path) as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    plot_learning_curves(rows, arms, path, metric="eval_score", ylabel="eval_score (TestLayout)")
 
 
 def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[str, float], str]:
@@ -627,24 +557,13 @@ def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[
         finals = [r["final"] for r in results if r["arm"] == arm]
         if not finals:
             continue
-        m, sd = float(np.mean(finals)), float(np.std(finals))
-        summary[f"{TASK}/{arm}/mean"] = m
-        summary[f"{TASK}/{arm}/std"] = sd
-        summary[f"{TASK}/{arm}/n_seeds"] = len(finals)
+        summary.update(summary_entries(TASK, arm, finals))
+        m, sd = summary[f"{TASK}/{arm}/mean"], summary[f"{TASK}/{arm}/std"]
         first = next(r for r in results if r["arm"] == arm)
         mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if ARMS[arm].passive else "-"
         steps = first["setting"].get("steps", first["rows"][-1]["step"])
         lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {steps} | {mode} |")
     return summary, "\n".join(lines) + "\n"
-
-
-def _map(fn: Callable, jobs: list[tuple], workers: int) -> list[Any]:
-    if workers <= 1 or len(jobs) <= 1:
-        return [fn(*j) for j in jobs]
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(fn, *zip(*jobs, strict=True)))
 
 
 def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -659,21 +578,16 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     bodies = sorted({TARGET, *(b for a in cfg.arms for b in (ARMS[a].passive or ()))}, key=EMBODIMENTS.index)
     specs = [s for b in bodies for s in collect_specs(cfg.data, b)]
     log(f"[collect] {len(specs)} datasets ({', '.join(bodies)})")
-    _map(collect_one, [(cache, s) for s in specs], cfg.workers)
+    map_jobs(collect_one, [(cache, s) for s in specs], cfg.workers)
     pre = [(a, s) for a in cfg.arms if ARMS[a].passive for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
     pre = list({pretrain_path(cfg, a, s): (a, s) for a, s in pre}.values())  # variants share a pre-training
     log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
-    _map(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
+    map_jobs(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
     units = [(cfg_dict, str(out), a, s) for s in cfg.seeds for a in cfg.arms]
     log(f"[downstream] {len(units)} runs of {cfg.downstream.steps} steps ({time.perf_counter() - t0:.0f} s)")
-    results = _map(downstream_one, units, cfg.workers)
+    results = map_jobs(downstream_one, units, cfg.workers)
     rows = [r for res in results for r in res["rows"]]
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    with atomic_write(out / "metrics.csv") as f:
-        f.write(buf.getvalue().encode())
+    write_metrics_csv(rows, out / "metrics.csv")
     summary, table = summarise(results, cfg.arms)
     ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive and not ARMS[a].pretrain_from}
     log(f"[report] ({time.perf_counter() - t0:.0f} s)")
@@ -698,10 +612,4 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     return {"summary": summary, "table": table, "probes": probes}
 
 
-def read_metrics(path: str | Path) -> list[dict[str, str]]:
-    """The rows of a metrics CSV (for tests and notebooks)."""
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-__all__ = ["ARMS", "ArmSpec", "SwapConfig", "register_arm", "run_embodiment_swap"]
+__all__ = ["ARMS", "ArmSpec", "SwapConfig", "read_metrics", "register_arm", "run_embodiment_swap"]

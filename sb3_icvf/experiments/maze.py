@@ -414,7 +414,7 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
 
 def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[str, Any]:
     """The IQL policy's kwargs: the representation as V's first layers (or every net's, ``shared``)."""
-    from sb3_icvf.extractor import ICVFFeaturesExtractor
+    from sb3_icvf.extractor import icvf_policy_kwargs
     from sb3_icvf.icvf import ICVF
 
     arch = [int(h) for h in cfg.downstream.net_arch]
@@ -424,13 +424,9 @@ def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[s
     ckpt = pretrain_path(cfg, name, arm, seed)
     depth = len(ICVF.load(ckpt, device="cpu").config.hidden_dims)
     # phi(s) takes the place of V's first `depth` layers: V = head(phi(s)) keeps V's depth
-    kwargs: dict[str, Any] = {
-        "features_extractor_class": ICVFFeaturesExtractor,
-        "features_extractor_kwargs": {"checkpoint": str(ckpt), "freeze": setting["mode"] == "frozen"},
-        "share_features_extractor": setting["placement"] == "shared",
-    }
-    kwargs["net_arch"] = {"pi": arch, "qf": arch, "vf": arch[depth:]} if setting["placement"] == "v_only" else arch
-    return kwargs
+    net_arch = {"pi": arch, "qf": arch, "vf": arch[depth:]} if setting["placement"] == "v_only" else arch
+    return icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", net_arch=net_arch,
+                              share_features_extractor=setting["placement"] == "shared")
 
 
 def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed: int) -> dict[str, Any]:

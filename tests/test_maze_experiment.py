@@ -1,0 +1,104 @@
+"""The maze experiment (scripts/maze_icvf.py): the smoke config runs every stage, resumes, and bad
+input (unknown dataset or arm, a goal inside a wall, a dataset of another layout) is a clear error."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium_robotics")
+
+from sb3_icvf.experiments import maze as mx  # noqa: E402
+from sb3_icvf.experiments.common import read_metrics  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "zoo_configs" / "experiments" / "antmaze_smoke.yml"
+
+
+def _smoke(tmp_path: Path, **over: object) -> mx.MazeConfig:
+    cfg = mx.MazeConfig.from_yaml(SMOKE)
+    cfg.cache_dir = str(tmp_path / "cache")
+    for key, value in over.items():
+        setattr(cfg, key, value)
+    return cfg
+
+
+def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    out = tmp_path / "out"
+    result = mx.run_maze(cfg, out, log=lambda _: None)
+    for name in ("config.yaml", "metrics.csv", "table.md", "learning_curves.png", "summary.json"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    for arm in cfg.arms:
+        assert summary[f"antmaze-umaze-diverse/{arm}/n_seeds"] == 1
+        assert 0.0 <= summary[f"antmaze-umaze-diverse/{arm}/mean"] <= 1.0
+    table = (out / "table.md").read_text()
+    assert table.splitlines()[0] == "| arm | antmaze-umaze-diverse |"
+    rows = read_metrics(out / "metrics.csv")
+    assert {r["arm"] for r in rows} == set(cfg.arms)
+    assert sorted({int(r["step"]) for r in rows}) == [20, 40]  # learning curves: every eval_interval
+    # a second run reuses every cached stage and unit (same keys) and gives the same table
+    again = mx.run_maze(cfg, out, log=lambda _: None)
+    assert again["table"] == result["table"]
+
+
+def test_labelled_data_relabel_terminates_at_the_goal(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    mx.collect_one(cfg.to_dict(), "antmaze-umaze-diverse")
+    sub = mx.labelled_data(cfg, "antmaze-umaze-diverse", "none", seed=0)
+    full = mx.labelled_data(cfg, "antmaze-umaze-diverse", "oracle", seed=0)
+    assert len(sub) >= cfg.downstream.transitions and len(full) == cfg.data.transitions
+    assert set(np.unique(full.rewards)) <= {-1.0, 0.0}
+    np.testing.assert_array_equal(full.terminations, full.rewards == 0.0)  # absorbing on arrival
+    goal = mx.goal_xy(cfg, mx.TASKS["antmaze-umaze-diverse"])
+    batch = full.get(np.flatnonzero(full.terminations))
+    assert np.all(np.linalg.norm(batch["next_observations"][:, :2] - goal, axis=1) <= 0.45)
+
+
+def test_v_only_placement_puts_phi_in_place_of_v_first_layers(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    cfg_dict = cfg.to_dict()
+    mx.collect_one(cfg_dict, "antmaze-umaze-diverse")
+    mx.pretrain_one(cfg_dict, "antmaze-umaze-diverse", "icvf", 0)
+    kw = mx.policy_kwargs_for(cfg, "antmaze-umaze-diverse", "icvf", 0)
+    assert kw["net_arch"] == {"pi": [256, 256], "qf": [256, 256], "vf": []}
+    assert kw["share_features_extractor"] is False
+    assert "spec" in kw["features_extractor_kwargs"]  # Algo.load works without the checkpoint
+    assert mx.policy_kwargs_for(cfg, "antmaze-umaze-diverse", "none", 0) == {"net_arch": [256, 256]}
+
+
+def test_bad_input_is_named(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown dataset 'antmaze-giant-diverse'.*antmaze-medium-diverse"):
+        mx.MazeConfig(datasets=["antmaze-giant-diverse"])
+    with pytest.raises(ValueError, match="unknown arm 'vip'.*icvf_no_intent"):
+        mx.MazeConfig(arms=["none", "vip"])
+    with pytest.raises(ValueError, match=r"goal cell of Medium \[0, 0\] lies inside a wall"):
+        mx.MazeConfig.from_dict({"datasets": ["antmaze-medium-play"], "downstream": {"goal_cells": {"Medium": [0, 0]}}})
+    with pytest.raises(ValueError, match="outside the UMaze maze"):
+        mx.MazeConfig.from_dict({"datasets": ["pointmaze-umaze"], "downstream": {"start_cell": [9, 9]}})
+    with pytest.raises(ValueError, match="unknown downstream keys"):
+        mx.MazeConfig.from_dict({"downstream": {"alfa": 1}})
+    with pytest.raises(FileNotFoundError, match="not collected yet"):
+        mx.load_dataset(_smoke(tmp_path), "antmaze-umaze-diverse")
+    from sb3_icvf.data.offline import OfflineDataset
+
+    n = 20
+    point_like = OfflineDataset.from_arrays(
+        np.zeros((n, 4), np.float32), np.zeros((n, 2), np.float32), np.zeros(n, np.float32),
+        np.zeros(n, bool), next_observations=np.zeros((n, 4), np.float32),
+    )
+    with pytest.raises(ValueError, match=r"do not fit the ant maze env \(29,\)"):
+        mx.check_layout(point_like, mx.TASKS["antmaze-medium-diverse"], "that dataset")
+
+
+def test_script_rejects_unknown_keys_and_missing_config(tmp_path: Path) -> None:
+    from scripts import maze_icvf
+
+    with pytest.raises(SystemExit):
+        maze_icvf.main(["--config", str(tmp_path / "missing.yml")])
+    with pytest.raises(SystemExit):
+        maze_icvf.main(["--config", str(SMOKE), "--set", "downstream.alfa=1"])
