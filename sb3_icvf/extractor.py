@@ -23,7 +23,6 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_icvf.checkpoint import check_space_compatible, dict_to_space, load_checkpoint
 from sb3_icvf.icvf import ICVFConfig, build_network
-from sb3_icvf.nets.icvf_heads import MultilinearICVF
 
 # method name in a checkpoint -> (config class, network builder); baselines register here too
 NETWORK_BUILDERS: dict[str, tuple[type, Any]] = {"icvf": (ICVFConfig, build_network)}
@@ -83,7 +82,7 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
             network.load_state_dict(ckpt["network"])
         super().__init__(observation_space, features_dim=int(network.features_dim))
         self.encoder = network.encoder
-        self.phi = network.phi if isinstance(network, MultilinearICVF) else None
+        self.phi = getattr(network, "phi", None)  # None: a method whose representation is its encoder
         self.member = member
         self.freeze = freeze
         self.checkpoint_path = str(checkpoint)

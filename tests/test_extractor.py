@@ -350,9 +350,10 @@ def test_apply_still_applies_other_functions(cartpole_ckpt: str) -> None:
     assert ex in seen and ex.phi in seen
 
 
-def test_monolithic_checkpoint_gives_the_encoder_output(tmp_path) -> None:
+def test_monolithic_checkpoint_gives_its_phi(tmp_path) -> None:
     ckpt = _train_checkpoint(tmp_path / "mono.pt", _vectors(160, 4), 40, variant="monolithic")
     ex = ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=ckpt)
-    assert ex.features_dim == 4 and ex.phi is None
+    model = ICVF.load(ckpt)
+    assert ex.features_dim == model.features_dim == model.config.hidden_dims[-1] and ex.phi is not None
     obs = _vectors(5, 4, seed=9)
-    np.testing.assert_array_equal(ex(th.as_tensor(obs)).numpy(), obs)
+    np.testing.assert_allclose(ex(th.as_tensor(obs)).detach().numpy(), model.representation(obs), atol=1e-6)

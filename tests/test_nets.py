@@ -207,19 +207,20 @@ def test_monolithic_shapes_and_targets() -> None:
     th.manual_seed(0)
     net = build_value_network("monolithic", nn.Flatten(), 5, (16, 8), 3, True)
     assert isinstance(net, MonolithicICVF)
-    assert net.features_dim == 5
+    assert net.features_dim == 8  # phi(s): an MLP on the encoder output, the paper's f(phi(s), s+, z)
     b = 4
     s, g, sz, nxt = (th.randn(b, 5) for _ in range(4))
     v = net.values(th.cat([s, g, sz]))
     assert v.shape == (3, b)
     th.testing.assert_close(net(s, g, sz), v)
-    ref = net.net(th.cat([s, g, sz], 1)).squeeze(-1)
+    ps = net.phi(s)  # (E, B, d)
+    ref = net.net(th.cat([ps, th.cat([g, sz], 1).expand(3, b, 10)], 2)).squeeze(-1)
     th.testing.assert_close(v, ref)
     v_next_g, v_next_z, v_z = net.target_values(th.cat([s, g, sz, nxt]))
     for got, want in ((v_next_g, net(nxt, g, sz)), (v_next_z, net(nxt, sz, sz)), (v_z, net(s, sz, sz))):
         assert got.shape == (3, b)
         th.testing.assert_close(got, want, atol=ATOL, rtol=1e-5)
-    th.testing.assert_close(net.representation(s), s)
+    th.testing.assert_close(net.representation(s, 1), ps[1])
     only, none1, none2 = net.target_values(th.cat([s, g, sz, nxt]), need_intent=False)
     assert none1 is None and none2 is None
 

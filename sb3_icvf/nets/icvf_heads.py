@@ -94,23 +94,35 @@ class MultilinearICVF(nn.Module):
 
 
 class MonolithicICVF(nn.Module):
-    """One MLP per member on ``concat(enc(s), enc(s+), enc(s_z))`` -> scalar; its phi is the encoder."""
+    """The paper's black-box ablation ``V(s, s+, z) = f(phi(s), s+, z)``: phi(s) an MLP on the encoder
+    output (the representation handed downstream), f one MLP per member on ``concat(phi(s), enc(s+),
+    enc(s_z))`` -> scalar."""
 
     def __init__(
-        self, encoder: nn.Module, encoder_dim: int, hidden_dims: Sequence[int], ensemble_size: int = 2
+        self,
+        encoder: nn.Module,
+        encoder_dim: int,
+        hidden_dims: Sequence[int],
+        ensemble_size: int = 2,
+        final_activation: bool = True,
     ) -> None:
         super().__init__()
         self.encoder = encoder
         self.ensemble_size = ensemble_size
-        self.features_dim = encoder_dim
-        self.net = EnsembleMLP(3 * encoder_dim, [*hidden_dims, 1], ensemble_size, final_activation=False)
+        self.phi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation)
+        self.features_dim = self.phi.out_dim
+        self.net = EnsembleMLP(self.features_dim + 2 * encoder_dim, [*hidden_dims, 1], ensemble_size,
+                               final_activation=False)
 
     def representation(self, obs: th.Tensor, member: int = 0) -> th.Tensor:
-        """The encoder output (the monolithic network has no separate state representation)."""
-        return self.encoder(obs)
+        """phi(s) of one ensemble member, ``(B, d)``."""
+        return self.phi.forward_member(self.encoder(obs), member)
 
     def _value(self, es: th.Tensor, eg: th.Tensor, ez: th.Tensor) -> th.Tensor:
-        return self.net(th.cat([es, eg, ez], dim=1)).squeeze(-1)
+        ps = self.phi(es)  # (E, B, d)
+        e, b = ps.shape[0], ps.shape[1]
+        rest = th.cat([eg, ez], dim=1).unsqueeze(0).expand(e, b, -1)
+        return self.net(th.cat([ps, rest], dim=2)).squeeze(-1)
 
     def forward(self, s: th.Tensor, g: th.Tensor, z: th.Tensor) -> th.Tensor:
         """``V(s, s+ = g, z)`` for every member, ``(E, B)``."""
@@ -147,7 +159,7 @@ def build_value_network(
     if variant not in VARIANTS:
         raise ValueError(f"unknown ICVF variant {variant!r}; valid variants: {VARIANTS}")
     if variant == "monolithic":
-        return MonolithicICVF(encoder, encoder_dim, hidden_dims, ensemble_size)
+        return MonolithicICVF(encoder, encoder_dim, hidden_dims, ensemble_size, final_activation)
     return MultilinearICVF(
         encoder, encoder_dim, hidden_dims, ensemble_size, final_activation, intent=variant == "multilinear"
     )
