@@ -203,9 +203,19 @@ def test_collect_passive_noiseless_walks_shortest_paths(layout: GridLayout) -> N
     assert (step[~ends[:-1]] == 1).all()  # never bumps into a wall or stays put
 
 
+def test_collect_passive_random_walk_pursues_no_goal(layout: GridLayout) -> None:
+    walk, ends = collect_passive(layout, 20_000, episode_length=100, seed=0, behaviour="random_walk")
+    goals, _ = collect_passive(layout, 20_000, noise=0.0, episode_length=100, seed=0)
+    stay = lambda s, e: float(np.mean(s[:-1][~e[:-1]] == s[1:][~e[:-1]]))  # noqa: E731
+    assert stay(walk, ends) > 0.1 > stay(goals, ends)  # uniform actions bump into walls; goal-seekers never do
+    step = layout.distances[walk[:-1], walk[1:]]
+    assert (step[~ends[:-1]] <= 1).all()
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
+        ({"n_transitions": 10, "behaviour": "tour"}, "unknown behaviour 'tour'"),
         ({"n_transitions": 0}, "n_transitions"),
         ({"n_transitions": -5}, "n_transitions"),
         ({"n_transitions": 10, "noise": -0.1}, "noise"),

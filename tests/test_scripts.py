@@ -21,6 +21,8 @@ def test_gridworld_smoke_learned_beats_random(tmp_path):
         "probe_rel_error_svd",
         "probe_rel_error_random",
         "probe_rel_error_no_intent",
+        "probe_rel_error_random_walk",
+        "probe_rel_error_no_intent_random_walk",
         "steps",
         "seconds",
     ):

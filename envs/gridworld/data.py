@@ -7,6 +7,8 @@ import numpy as np
 from envs.gridworld.layout import GridLayout
 
 _MAX_PARALLEL = 8192
+#: Behaviour policies of :func:`collect_passive`.
+BEHAVIOURS = ("goals", "random_walk")
 
 
 def _resample_goals(rng: np.random.Generator, states: np.ndarray, n: int) -> np.ndarray:
@@ -48,8 +50,10 @@ def collect_passive(
     noise: float = 0.3,
     episode_length: int = 100,
     seed: int = 0,
+    behaviour: str = "goals",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sample `n_transitions` visited cells from fixed-length episodes of a noisy shortest-path walker.
+    """Sample `n_transitions` visited cells from fixed-length episodes of a noisy shortest-path walker
+    (``behaviour="goals"``) or of a uniform random walk that pursues no goal (``"random_walk"``).
 
     Each step follows a uniformly chosen shortest-path action towards a random goal with probability
     `1 - noise`, else a uniform random action; reaching the goal draws a new goal within the same episode.
@@ -61,6 +65,10 @@ def collect_passive(
         raise ValueError(f"n_transitions must be a positive integer, got {n_transitions!r}")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise must be in [0, 1], got {noise!r}")
+    if behaviour not in BEHAVIOURS:
+        raise ValueError(f"unknown behaviour {behaviour!r}; valid: {', '.join(BEHAVIOURS)}")
+    if behaviour == "random_walk":
+        noise = 1.0  # every action uniform: the walker's own value is the only one its data shows
     if int(episode_length) != episode_length or episode_length <= 0:
         raise ValueError(f"episode_length must be a positive integer, got {episode_length!r}")
     n_transitions, episode_length = int(n_transitions), int(episode_length)

@@ -42,6 +42,8 @@ class GridworldConfig:
     seed: int = 0
     workers: int = 2  # train the intent and no-intent variants side by side
     plot: bool = True
+    #: a second behaviour that pursues no goal, where only the ICVF's intentions can show goal-reaching values
+    random_walk: bool = True
 
     @classmethod
     def smoke(cls) -> GridworldConfig:
@@ -83,8 +85,7 @@ def train_variant(
     variant: str, cfg: GridworldConfig, states: np.ndarray, ends: np.ndarray, n: int, s0: int, intents: np.ndarray
 ) -> dict[str, Any]:
     """Train one variant and return its features and values (runs in a worker process)."""
-    if cfg.workers > 1:
-        th.set_num_threads(1)
+    th.set_num_threads(1)  # tiny networks: one thread is fastest, and a second one only contends
     dataset = PassiveDataset.from_arrays(one_hot(states, n), ends)
     model = ICVF(dataset, **cfg.icvf_kwargs(variant))
     t0 = time.perf_counter()
@@ -164,14 +165,18 @@ def run_gridworld(cfg: GridworldConfig, out_dir: str | Path | None = None) -> di
     d = cfg.hidden_dims[-1]
 
     args = (cfg, states, ends, n, s0, intents)
+    jobs = [("multilinear", args), ("no_intent", args)]
+    if cfg.random_walk:  # the same number of transitions from a walker that pursues no goal
+        rw_states, rw_ends = collect_passive(layout, cfg.n_transitions, seed=cfg.seed, behaviour="random_walk")
+        rw_args = (cfg, rw_states, rw_ends, n, s0, intents)
+        jobs += [("multilinear", rw_args), ("no_intent", rw_args)]
     if cfg.workers > 1:
-        with ProcessPoolExecutor(max_workers=2) as pool:
-            fut_main = pool.submit(train_variant, "multilinear", *args)
-            fut_ni = pool.submit(train_variant, "no_intent", *args)
-            main, no_intent = fut_main.result(), fut_ni.result()
+        with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
+            futures = [pool.submit(train_variant, v, *a) for v, a in jobs]
+            trained = [f.result() for f in futures]
     else:
-        main = train_variant("multilinear", *args)
-        no_intent = train_variant("no_intent", *args)
+        trained = [train_variant(v, *a) for v, a in jobs]
+    main, no_intent = trained[0], trained[1]
 
     results = {
         "spearman_vzz": spearman(main["vzz"], exact_vzz),
@@ -180,6 +185,12 @@ def run_gridworld(cfg: GridworldConfig, out_dir: str | Path | None = None) -> di
         "probe_rel_error_random": linear_probe_rel_error(random_features(cfg, n), targets),
         "probe_rel_error_no_intent": linear_probe_rel_error(no_intent["phi"], targets),
         "spearman_vzz_no_intent": spearman(no_intent["vzz"], exact_vzz),
+        **({
+            "probe_rel_error_random_walk": linear_probe_rel_error(trained[2]["phi"], targets),
+            "probe_rel_error_no_intent_random_walk": linear_probe_rel_error(trained[3]["phi"], targets),
+            "spearman_vzz_random_walk": spearman(trained[2]["vzz"], exact_vzz),
+            "spearman_vzz_no_intent_random_walk": spearman(trained[3]["vzz"], exact_vzz),
+        } if cfg.random_walk else {}),
         "final_loss": main["final_loss"],
         "train_seconds": main["seconds"],
         "steps_per_s": cfg.steps / main["seconds"],
