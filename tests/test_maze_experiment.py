@@ -102,3 +102,26 @@ def test_script_rejects_unknown_keys_and_missing_config(tmp_path: Path) -> None:
         maze_icvf.main(["--config", str(tmp_path / "missing.yml")])
     with pytest.raises(SystemExit):
         maze_icvf.main(["--config", str(SMOKE), "--set", "downstream.alfa=1"])
+
+
+@pytest.mark.parametrize("name", ["antmaze_smoke", "antmaze_cpu", "antmaze_paper", "antmaze_dims", "pointmaze_cpu"])
+def test_shipped_configs_parse(name: str) -> None:
+    cfg = mx.MazeConfig.from_yaml(ROOT / "zoo_configs" / "experiments" / f"{name}.yml")
+    assert cfg.name == name
+
+
+def test_probes_on_the_smoke_config(tmp_path: Path) -> None:
+    from scripts import maze_probes
+
+    out, js = tmp_path / "probes", tmp_path / "p.json"
+    assert maze_probes.main(["--config", str(SMOKE), "--out", str(out), "--json", str(js), "--states", "600",
+                             "--goals", "3", "--decode-steps", "50", "--set", f"cache_dir={tmp_path / 'cache'}"]) == 0
+    probes = json.loads(js.read_text())
+    for arm in ("raw_state", "random_init", "icvf"):
+        assert probes[f"{arm}_value_abs_error"] >= 0.0
+        assert 0.0 <= probes[f"{arm}_grad_alignment"] <= 1.0
+        assert probes[f"{arm}_decode_xy_rel_error"] >= 0.0
+    assert (out / "vzz_antmaze-umaze-diverse_icvf.png").stat().st_size > 5_000
+    assert "value_abs_error" in (out / "probes.md").read_text()
+    with pytest.raises(SystemExit):
+        maze_probes.main(["--config", str(SMOKE), "--goals", "0"])
