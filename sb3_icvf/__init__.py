@@ -1,10 +1,10 @@
 """sb3-icvf: intention-conditioned value functions (ICVF) for Stable-Baselines3.
 
 Pre-train phi(s) on passive (action- and reward-free) data, then hand it to any SB3 learner as
-its features extractor, or to the offline learners IQL and CQLQRDQN.
+its features extractor, or to the offline learners IQL, CQLSAC and CQLQRDQN.
 """
 
-from sb3_icvf.algos import CQLQRDQN, IQL
+from sb3_icvf.algos import CQLQRDQN, CQLSAC, IQL
 from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
 from sb3_icvf.errors import CorruptFileError
 from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
@@ -14,6 +14,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CQLQRDQN",
+    "CQLSAC",
     "CorruptFileError",
     "ICVF",
     "IQL",
