@@ -64,11 +64,6 @@ class CQLSACPolicy(SACPolicy):
 
     actor: DetachableActor
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        if kwargs.get("use_sde"):
-            raise ValueError("CQLSAC is offline: use_sde (state-dependent exploration) does not apply")
-        super().__init__(*args, **kwargs)
-
     def _build(self, lr_schedule: Schedule) -> None:
         # the critic always runs its extractor with gradients: it owns the encoder, shared or not
         self.critic_kwargs["share_features_extractor"] = False
