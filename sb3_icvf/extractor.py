@@ -1,4 +1,5 @@
-"""``ICVFFeaturesExtractor``: a pretrained phi(s) as a drop-in SB3 ``features_extractor_class``.
+"""``PretrainedFeaturesExtractor`` (alias ``ICVFFeaturesExtractor``): a pretrained phi(s) as a drop-in SB3
+``features_extractor_class``, for a checkpoint of any method (the ICVF or one of :mod:`sb3_icvf.baselines`).
 
     model = PPO("MlpPolicy", env, policy_kwargs=icvf_policy_kwargs("icvf.pt", freeze=True))
 
@@ -21,11 +22,13 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from sb3_icvf.baselines import METHODS
 from sb3_icvf.checkpoint import check_space_compatible, dict_to_space, load_checkpoint
 from sb3_icvf.icvf import ICVFConfig, build_network
 
-# method name in a checkpoint -> (config class, network builder); baselines register here too
+# method name in a checkpoint -> (config class, network builder); every registered pretrainer is here
 NETWORK_BUILDERS: dict[str, tuple[type, Any]] = {"icvf": (ICVFConfig, build_network)}
+NETWORK_BUILDERS.update({name: (cls.CONFIG_CLASS, cls.BUILDER) for name, cls in METHODS.items() if name != "icvf"})
 
 
 def _spec_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
@@ -38,11 +41,11 @@ def _spec_from_checkpoint(ckpt: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-class ICVFFeaturesExtractor(BaseFeaturesExtractor):
-    """phi(s) of a pretrained checkpoint (the encoder and phi MLP of one ensemble member).
+class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
+    """phi(s) of a pretrained checkpoint of any method (the encoder and phi MLP of one ensemble member).
 
     :param observation_space: the policy's observation space; must match the checkpoint's.
-    :param checkpoint: path of a checkpoint written by ``ICVF.save`` (or a baseline method).
+    :param checkpoint: path of a checkpoint written by ``ICVF.save`` or a baseline method's ``save``.
     :param freeze: keep the representation fixed (no gradients) or finetune it with the policy.
     :param member: which ensemble member's phi to use.
     :param spec: the checkpoint's architecture, recorded by :func:`icvf_policy_kwargs`; lets
@@ -90,7 +93,7 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
         if freeze:
             self.requires_grad_(False)
 
-    def apply(self, fn: Any) -> ICVFFeaturesExtractor:
+    def apply(self, fn: Any) -> PretrainedFeaturesExtractor:
         """``nn.Module.apply``, except SB3's orthogonal re-initialisation (``init_weights``).
 
         PPO/A2C policies (``ortho_init=True``, the default) call
@@ -106,8 +109,12 @@ class ICVFFeaturesExtractor(BaseFeaturesExtractor):
         return x if self.phi is None else self.phi.forward_member(x, self.member)
 
 
+#: the name this extractor had when it loaded ICVF checkpoints only (saved models and old code keep working)
+ICVFFeaturesExtractor = PretrainedFeaturesExtractor
+
+
 def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0) -> dict[str, Any]:
-    """``features_extractor_kwargs`` for :class:`ICVFFeaturesExtractor` with the checkpoint's architecture
+    """``features_extractor_kwargs`` for :class:`PretrainedFeaturesExtractor` with the checkpoint's architecture
     recorded now, so a saved model rebuilds the extractor from its zip alone."""
     return {
         "checkpoint": str(checkpoint),
@@ -127,6 +134,11 @@ def icvf_policy_kwargs(
         raise TypeError(f"icvf_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
     return {
         **policy_kwargs,
-        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_class": PretrainedFeaturesExtractor,
         "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member),
     }
+
+
+#: the same for any method's checkpoint (the ICVF's or a baseline's): the names say what they take
+pretrained_policy_kwargs = icvf_policy_kwargs
+pretrained_extractor_kwargs = icvf_extractor_kwargs

@@ -2,7 +2,8 @@
 
 ``V(s; g) = -||phi(s) - phi(g)||``; from a trajectory segment (``s0`` its first frame, ``g`` its last,
 ``(s, s')`` a consecutive pair inside it, ``r = 0`` if ``s`` is ``g`` else ``-1``) the loss is the dual
-``(1 - gamma) E[-V(s0; g)] + log E[exp(r + gamma V(s'; g) - V(s; g))]`` (the log-mean-exp over the batch),
+``(1 - gamma) E[-V(s0; g)] + log E[exp(-(r + gamma V(s'; g) - V(s; g)))]`` (the log-mean-exp over the batch;
+the sign inside the exponential is that of VIP's public code),
 plus VIP's small L1/L2 penalty on phi.
 """
 
@@ -72,7 +73,9 @@ class VIP(BaselinePretrainer):
         e0, es, es1, eg = e[:b], e[b : 2 * b], e[2 * b : 3 * b], e[3 * b :]
         gamma = self.config.gamma
         v0, vs, vs1 = _value(e0, eg), _value(es, eg), _value(es1, eg)
-        log_mean_exp = th.logsumexp(floats[0] + gamma * vs1 - vs, 0) - math.log(b)
+        # exp(-(r + gamma V(s') - V(s))) as VIP's public code (and its paper's eq. with r = -1: exp(S(s) + 1 - gamma
+        # S(s'))); with the opposite sign a collapsed phi (V = 0 everywhere) would be the minimiser
+        log_mean_exp = th.logsumexp(-(floats[0] + gamma * vs1 - vs), 0) - math.log(b)
         value_loss = (1.0 - gamma) * (-v0).mean() + log_mean_exp
         penalty = self.config.l1_weight * e.abs().sum(-1).mean() + self.config.l2_weight * e.norm(dim=-1).mean()
         info = {"v0": v0.detach().mean(), "value_loss": value_loss.detach()}
