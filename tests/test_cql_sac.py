@@ -3,6 +3,7 @@ encoder's gradient stop and clear errors on bad input. Data are tiny Pendulum-v1
 
 from __future__ import annotations
 
+import json
 import math
 import zipfile
 from typing import Any
@@ -228,7 +229,9 @@ def test_save_load_round_trip(data, tmp_path, lagrange):
     model.learn(6)
     model.save(tmp_path / "m")
     with zipfile.ZipFile(tmp_path / "m.zip") as zf:
-        assert "dataset" not in zf.read("data").decode()
+        saved = json.loads(zf.read("data"))
+    assert "dataset" not in saved
+    assert "_critic_params" not in saved and "_critic_target_params" not in saved  # no pickled weight copies
     loaded = CQLSAC.load(tmp_path / "m", env=env)
     assert loaded.dataset is None
     assert (loaded.cql_temp, loaded.cql_n_actions, loaded.with_lagrange) == (0.7, 4, lagrange)

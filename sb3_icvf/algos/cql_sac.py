@@ -396,6 +396,10 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         q_pi = self.policy.q_heads(features, actions_pi).min(dim=0).values.unsqueeze(1)
         return (ent_coef * log_prob - q_pi).mean()
 
+    def _excluded_save_params(self) -> list[str]:
+        """The cached parameter lists are rebuilt by ``_setup_model`` (kept out of the zip's pickled data)."""
+        return [*super()._excluded_save_params(), "_critic_params", "_critic_target_params"]
+
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
         if self.cql_alpha_optimizer is not None:

@@ -191,6 +191,10 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         if extra is not None:
             self.logger.record("train/representation_loss", float(extra.detach()))
 
+    def _excluded_save_params(self) -> list[str]:
+        """The cached parameter lists are rebuilt by ``_setup_model`` (kept out of the zip's pickled data)."""
+        return [*super()._excluded_save_params(), "_q_params", "_q_target_params"]
+
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []
 
