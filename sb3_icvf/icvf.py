@@ -328,11 +328,6 @@ class ICVF(Pretrainer):
             self._ddp = distributed.DDPValues(self.network, self.device)
         return self._ddp
 
-    def fit(self, total_steps: int, *args: Any, **kwargs: Any) -> ICVF:
-        """:meth:`Pretrainer.fit` (train to ``total_steps``, resuming from and writing ``checkpoint_path``)."""
-        super().fit(total_steps, *args, **kwargs)
-        return self
-
     def _check_ranks_agree(self) -> None:
         """Fail on every rank, naming the odd one, when ranks were given different configs or datasets."""
         distributed.check_same(self.config.to_dict(), "the ICVF config", self.dist)
@@ -347,17 +342,6 @@ class ICVF(Pretrainer):
         """``V(s, s+, z)`` averaged over the ensemble, for equal-length batches, ``(N,)``."""
         tensors = [preprocess_obs(th.as_tensor(x, device=self.device), self.observation_space) for x in (s, g, z)]
         return self.network(*tensors).mean(0).cpu().numpy()
-
-    @classmethod
-    def load(
-        cls,
-        path: str | os.PathLike,
-        dataset: PassiveDataset | None = None,
-        device: th.device | str = "auto",
-        **kwargs: Any,
-    ) -> ICVF:
-        """Rebuild an ICVF from a checkpoint (weights, target, optimizer, step count and RNGs)."""
-        return super().load(path, dataset, device, **kwargs)
 
 
 __all__ = ["ICVF", "ICVFConfig", "PRESETS", "build_network", "icvf_loss"]

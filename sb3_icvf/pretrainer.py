@@ -17,7 +17,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import gymnasium as gym
 import numpy as np
@@ -336,7 +336,7 @@ class Pretrainer:
         log_interval: int = 1000,
         checkpoint_path: str | os.PathLike | None = None,
         checkpoint_interval: int | None = None,
-    ) -> Pretrainer:
+    ) -> Self:
         """Train until ``total_steps`` gradient steps have been taken in all (counting resumed ones).
 
         With ``checkpoint_path``, an existing checkpoint there is resumed from, and the state is
@@ -524,7 +524,7 @@ class Pretrainer:
         dataset: PassiveDataset | None = None,
         device: th.device | str = "auto",
         **kwargs: Any,
-    ) -> Any:
+    ) -> Self:
         """Rebuild a pretrainer from a checkpoint of its method (weights, target, optimizer, step count and RNGs)."""
         ckpt = load_checkpoint(path)
         check_method(ckpt, cls.METHOD, path, cls.__name__)

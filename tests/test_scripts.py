@@ -44,6 +44,8 @@ def test_bench_smoke(tmp_path):
     for key in ("gemm_gflops", "state_steps_per_s", "state_utilisation", "image_steps_per_s", "image_utilisation"):
         assert data[key] > 0
         assert data[key] == res[key]
+    for method in ("vip", "cpc", "curl", "apv"):  # the comparison methods on the same two configs
+        assert data[f"{method}_state_steps_per_s"] > 0 and data[f"{method}_image_steps_per_s"] > 0
 
 
 def _npz(tmp_path):
