@@ -17,6 +17,7 @@ from sb3_icvf.baselines import load_pretrainer
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.extractor import PretrainedFeaturesExtractor
 from sb3_icvf.nets.icvf_heads import MultilinearICVF
+from sb3_icvf.pretrainer import Pretrainer
 
 
 class PretrainRegularizer:
@@ -59,7 +60,7 @@ class PretrainRegularizer:
         return self.pretrainer.METHOD
 
     @property
-    def icvf(self) -> object:
+    def icvf(self) -> Pretrainer:
         """The rebuilt pretrainer (the name from when it was always an ICVF)."""
         return self.pretrainer
 
