@@ -22,6 +22,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", required=True, help="experiment YAML (zoo_configs/experiments/antmaze_*.yml)")
     parser.add_argument("--out", default=None, help="results folder (default results/<name>)")
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (overrides the config)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="rebuild the report from the finished units in OUT/runs (no training)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
     args = parser.parse_args(argv)
     path = Path(args.config)
@@ -34,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.workers is not None:
         cfg.workers = args.workers
     out = args.out or f"results/{cfg.name}"
-    result = run_maze(cfg, out)
+    result = run_maze(cfg, out, report_only=args.report_only)
     print(result["table"])
     print(f"results in {out}/ (table.md, metrics.csv, summary.json, learning_curves.png)")
     return 0

@@ -44,6 +44,11 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
     # a second run reuses every cached stage and unit (same keys) and gives the same table
     again = mx.run_maze(cfg, out, log=lambda _: None)
     assert again["table"] == result["table"]
+    assert mx.run_maze(cfg, out, log=lambda _: None, report_only=True)["table"] == result["table"]
+    assert "curve_mean" in " ".join(json.loads((out / "summary.json").read_text()))
+    cfg.seeds = [0, 7]
+    with pytest.raises(FileNotFoundError, match="have not run yet"):
+        mx.run_maze(cfg, out, log=lambda _: None, report_only=True)
 
 
 def test_labelled_data_relabel_terminates_at_the_goal(tmp_path: Path) -> None:

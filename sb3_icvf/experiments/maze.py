@@ -479,19 +479,25 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
 def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str, float], str]:
     """``summary.json`` entries and the Table-3 layout: arms as rows, datasets as columns."""
     summary: dict[str, float] = {}
-    head = "| arm | " + " | ".join(cfg.datasets) + " |"
-    lines = [head, "|---" * (len(cfg.datasets) + 1) + "|"]
+    head = "| arm | " + " | ".join(cfg.datasets) + " | " + " | ".join(f"{n} (mean over evaluations)" for n in cfg.datasets) + " |"
+    lines = [head, "|---" * (2 * len(cfg.datasets) + 1) + "|"]
     for arm in cfg.arms:
-        cells = []
+        cells, curve_cells = [], []
         for name in cfg.datasets:
-            finals = [r["final"] for r in results if r["arm"] == arm and r["task"] == name]
-            if not finals:
+            units = [r for r in results if r["arm"] == arm and r["task"] == name]
+            if not units:
                 cells.append("-")
+                curve_cells.append("-")
                 continue
-            entries = summary_entries(name, arm, finals)
+            entries = summary_entries(name, arm, [r["final"] for r in units])
             summary.update(entries)
             cells.append(f"{entries[f'{name}/{arm}/mean']:.2f} +- {entries[f'{name}/{arm}/std']:.2f}")
-        lines.append(f"| {arm} | " + " | ".join(cells) + " |")
+            # the area under the learning curve: how fast an arm gets there, where finals saturate
+            aucs = [float(np.mean([row["success"] for row in r["rows"]])) for r in units]
+            summary[f"{name}/{arm}/curve_mean"] = float(np.mean(aucs))
+            summary[f"{name}/{arm}/curve_std"] = float(np.std(aucs))
+            curve_cells.append(f"{np.mean(aucs):.2f} +- {np.std(aucs):.2f}")
+        lines.append(f"| {arm} | " + " | ".join(cells) + " | " + " | ".join(curve_cells) + " |")
     note = (f"\nFinal success rate (mean +- std over seeds {cfg.seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
             f"episodes from cell {list(cfg.downstream.start_cell)}; pre-training {cfg.pretrain.steps} steps, "
             f"IQL {cfg.downstream.steps} steps on {cfg.downstream.transitions} labelled transitions "
@@ -499,14 +505,36 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
     return summary, "\n".join(lines) + "\n" + note
 
 
-def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run every stage (reusing cached ones) and write the results folder; returns the summary."""
+def finished_units(cfg: MazeConfig, out: Path) -> list[dict[str, Any]]:
+    """The finished units of ``out/runs`` for the config's datasets, arms and seeds, whatever their keys."""
+    found, missing = [], []
+    for s in cfg.seeds:
+        for n in cfg.datasets:
+            for a in cfg.arms:
+                path = unit_path(out, n, a, s)
+                if path.exists():
+                    found.append(json.loads(path.read_text()))
+                else:
+                    missing.append(path.name)
+    if missing:
+        raise FileNotFoundError(f"report_only: {len(missing)} units have not run yet in {out / 'runs'}: {missing[:5]}")
+    return found
+
+
+def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = print, *,
+             report_only: bool = False) -> dict[str, Any]:
+    """Run every stage (reusing cached ones) and write the results folder; returns the summary.
+
+    ``report_only`` rebuilds the report from the finished units in ``out/runs`` without checking their
+    cache keys (after a code change elsewhere that would otherwise retrain them)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg_dict = cfg.to_dict()
+    t0 = time.perf_counter()
+    if report_only:
+        return _report(cfg, out, finished_units(cfg, out), t0, log)
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
-    t0 = time.perf_counter()
     log(f"[collect] {len(cfg.datasets)} datasets of {cfg.data.transitions} transitions")
     map_jobs(collect_one, [(cfg_dict, n) for n in cfg.datasets], cfg.workers)
     reps = [a for a in cfg.arms if ARMS[a].representation is not None]
@@ -517,6 +545,11 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     units = [(cfg_dict, str(out), n, a, s) for s in cfg.seeds for n in cfg.datasets for a in cfg.arms]
     log(f"[downstream] {len(units)} IQL runs ({time.perf_counter() - t0:.0f} s)")
     results = map_jobs(downstream_one, units, cfg.workers)
+    return _report(cfg, out, results, t0, log)
+
+
+def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float, log: Callable[[str], None]) -> dict[str, Any]:
+    """metrics.csv, table.md, learning_curves.png and summary.json from the finished units."""
     rows = [r for res in results for r in res["rows"]]
     write_metrics_csv(rows, out / "metrics.csv")
     summary, table = summarise(cfg, results)
@@ -525,6 +558,7 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
     summary["seconds"] = round(time.perf_counter() - t0, 1)
+    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
     write_json(out / "summary.json", summary)
     log(f"[report] ({summary['seconds']:.0f} s)")
     return {"summary": summary, "table": table}
