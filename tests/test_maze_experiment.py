@@ -37,7 +37,7 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
         assert summary[f"antmaze-umaze-diverse/{arm}/n_seeds"] == 1
         assert 0.0 <= summary[f"antmaze-umaze-diverse/{arm}/mean"] <= 1.0
     table = (out / "table.md").read_text()
-    assert table.splitlines()[0] == "| arm | antmaze-umaze-diverse |"
+    assert table.splitlines()[0] == "| arm | antmaze-umaze-diverse | antmaze-umaze-diverse (mean over evaluations) |"
     rows = read_metrics(out / "metrics.csv")
     assert {r["arm"] for r in rows} == set(cfg.arms)
     assert sorted({int(r["step"]) for r in rows}) == [20, 40]  # learning curves: every eval_interval
