@@ -48,6 +48,13 @@ from sb3_icvf.experiments.common import (
 )
 
 MODES = ("frozen", "finetuned", "regularised")
+#: The modules whose source decides each stage's output (their hash names its cache files).
+STAGE_CODE: dict[str, tuple[str, ...]] = {
+    "data": ("envs.maze", "sb3_icvf.collect.maze", "sb3_icvf.collect.antmaze", "sb3_icvf.collect.ant_controller"),
+    "pretrain": ("sb3_icvf.pretrainer", "sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals",
+                 "sb3_icvf.data.passive"),
+    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer"),
+}
 PLACEMENTS = ("v_only", "shared")
 
 
@@ -177,8 +184,14 @@ class MazeConfig:
     downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
     cache_dir: str = "results/cache/maze"
     workers: int = 1
+    #: source hashes of the stages' code, fixed when a run starts (see :func:`freeze_code`) so that every
+    #: process of one run names its cache files alike even while the code changes underneath it
+    code: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        bad = sorted(set(self.code) - set(STAGE_CODE))
+        if bad:
+            raise ValueError(f"unknown code stages {bad}; valid: {', '.join(STAGE_CODE)}")
         for name in self.datasets:
             choice(name, list(TASKS), "dataset")
         for arm in self.arms:
@@ -238,8 +251,15 @@ def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
 
 
 # ----------------------------------------------------------------------------------- data
-DATA_CODE = ("envs.maze", "sb3_icvf.collect.maze", "sb3_icvf.collect.antmaze", "sb3_icvf.collect.ant_controller")
-PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
+def stage_code(cfg: MazeConfig, stage: str) -> str:
+    """The code hash of ``stage`` (data, pretrain, downstream): the run's frozen one, else computed now."""
+    return cfg.code.get(stage) or code_version(*STAGE_CODE[stage])
+
+
+def freeze_code(cfg: MazeConfig) -> MazeConfig:
+    """Fill ``cfg.code`` with the current hash of each stage's code (kept where already set)."""
+    cfg.code = {stage: stage_code(cfg, stage) for stage in STAGE_CODE}
+    return cfg
 
 
 def collect_spec(cfg: MazeConfig, name: str) -> dict[str, Any]:
@@ -253,7 +273,7 @@ def collect_spec(cfg: MazeConfig, name: str) -> dict[str, Any]:
 
 
 def data_path(cfg: MazeConfig, name: str) -> Path:
-    key = config_key({"spec": collect_spec(cfg, name), "body": TASKS[name].body, "code": code_version(*DATA_CODE)})
+    key = config_key({"spec": collect_spec(cfg, name), "body": TASKS[name].body, "code": stage_code(cfg, "data")})
     return Path(cfg.cache_dir) / "data" / f"{name}-{key}.npz"
 
 
@@ -336,7 +356,7 @@ def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
     seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
     key = config_key({
         "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
-        "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": code_version(*PRETRAIN_CODE),
+        "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": stage_code(cfg, "pretrain"),
     })
     return Path(cfg.cache_dir) / "icvf" / f"{name}-{arm}-s{seed}-{key}.pt"
 
@@ -408,7 +428,7 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
     d = dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)}
     return config_key({
         "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
-        "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer"),
+        "seed": seed, "code": stage_code(cfg, "downstream"),
     })
 
 
@@ -533,6 +553,7 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     t0 = time.perf_counter()
     if report_only:
         return _report(cfg, out, finished_units(cfg, out), t0, log)
+    cfg_dict = freeze_code(cfg).to_dict()
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
     log(f"[collect] {len(cfg.datasets)} datasets of {cfg.data.transitions} transitions")

@@ -171,7 +171,7 @@ def run_maze_probes(
     th.set_num_threads(1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cfg_dict = cfg.to_dict()
+    cfg_dict = mx.freeze_code(cfg).to_dict()  # a run's config.yaml carries its code hashes: its checkpoints
     reps = [a for a in cfg.arms if mx.ARMS[a].representation is not None]
     if not reps:
         raise ValueError(f"the config's arms {cfg.arms} pre-train no representation to probe")
