@@ -45,6 +45,7 @@ class CQLSACSanity:
     batch_size: int = 256
     cql_alpha: float = 5.0
     cql_n_actions: int = 10
+    actor_learning_rate: float | None = None
     eval_every: int = 1_000
     eval_episodes: int = 10
     seed: int = 0
@@ -70,16 +71,21 @@ def run_cqlsac_sanity(cfg: CQLSACSanity) -> dict[str, float]:
     data, behaviour = collect("Pendulum-v1", pendulum_controller(cfg.noise), cfg.transitions, cfg.seed)
     model = CQLSAC(
         "MlpPolicy", gym.make("Pendulum-v1"), dataset=data, batch_size=cfg.batch_size, cql_alpha=cfg.cql_alpha,
-        cql_n_actions=cfg.cql_n_actions, policy_kwargs=dict(net_arch=list(cfg.net_arch)), seed=cfg.seed,
+        cql_n_actions=cfg.cql_n_actions, actor_learning_rate=cfg.actor_learning_rate, policy_kwargs=dict(net_arch=list(cfg.net_arch)), seed=cfg.seed,
     )
     res: dict[str, float] = {f"{CQLSAC_TASK}_behaviour_return": behaviour}
     done = 0
     while done < cfg.steps:
         n = min(cfg.eval_every, cfg.steps - done)
-        model.learn(n, reset_num_timesteps=done == 0)
+        model.learn(n, reset_num_timesteps=done == 0, log_interval=0)  # keep the last step's train/ values
         done += n
         res[f"{CQLSAC_TASK}_return_at_{done}"] = _evaluate(model, cfg.eval_episodes, cfg.seed)
-        print(f"{CQLSAC_TASK}: {done} steps, return {res[f'{CQLSAC_TASK}_return_at_{done}']:.1f}", flush=True)
+        logged = model.logger.name_to_value
+        print(
+            f"{CQLSAC_TASK}: {done} steps, return {res[f'{CQLSAC_TASK}_return_at_{done}']:.1f}, critic loss "
+            f"{logged['train/critic_loss']:.3g}, cql gap {logged['train/cql_gap']:.3g}, ent_coef {logged['train/ent_coef']:.3g}",
+            flush=True,
+        )
     res[f"{CQLSAC_TASK}_learned_return"] = res[f"{CQLSAC_TASK}_return_at_{done}"]
     res[f"{CQLSAC_TASK}_seconds"] = time.perf_counter() - t0
     return res
