@@ -139,3 +139,19 @@ def test_probes_on_the_smoke_config(tmp_path: Path) -> None:
     assert "value_abs_error" in (out / "probes.md").read_text()
     with pytest.raises(SystemExit):
         maze_probes.main(["--config", str(SMOKE), "--goals", "0"])
+
+
+def test_comparison_methods_are_arms(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path, arms=["vip", "cpc"])
+    cfg.pretrain.steps = 5
+    cfg_dict = cfg.to_dict()
+    mx.collect_one(cfg_dict, "antmaze-umaze-diverse")
+    for arm, alpha in (("vip", 10.0), ("cpc", 1.0)):  # the paper's AntMaze alpha per method
+        assert mx.arm_setting(cfg.downstream, arm)["alpha"] == alpha
+        ckpt = mx.pretrain_one(cfg_dict, "antmaze-umaze-diverse", arm, 0)
+        from sb3_icvf.checkpoint import load_checkpoint
+
+        assert load_checkpoint(ckpt)["method"] == arm
+        kw = mx.policy_kwargs_for(cfg, "antmaze-umaze-diverse", arm, 0)
+        assert kw["features_extractor_kwargs"]["spec"]["method"] == arm
+    assert mx.arm_setting(cfg.downstream, "icvf")["alpha"] == 100.0

@@ -87,9 +87,10 @@ EPISODE_STEPS: dict[str, dict[str, int]] = {
 class ArmSpec:
     """One arm: the representation it pre-trains (ICVF config overrides; None: none) and its labels."""
 
-    representation: dict | None  # overrides of ICVFConfig (e.g. {"variant": "no_intent"}); None: no pre-training
+    representation: dict | None  # overrides of the method's config (e.g. {"variant": "no_intent"}); None: none
     labelled: str = "subsample"  # "subsample" (downstream.transitions of whole episodes) or "all"
     description: str = ""
+    method: str = "icvf"  # the pretrainer (sb3_icvf.baselines.METHODS): icvf, vip, cpc, curl, apv
 
 
 ARMS: dict[str, ArmSpec] = {
@@ -100,6 +101,8 @@ ARMS: dict[str, ArmSpec] = {
     "oracle": ArmSpec(None, labelled="all", description="IQL on every transition of the dataset, with labels"),
     # the representation-dimension ablation (the paper's d in {4, 32, 256, 2048}; "icvf" is d = 256)
     **{f"icvf_d{d}": ArmSpec({"hidden_dims": [256, d]}, description=f"ICVF with d = {d}") for d in (4, 32, 2048)},
+    # the paper's comparison methods, pre-trained on the same passive frames
+    **{m: ArmSpec({}, method=m, description=f"{m} representation") for m in ("vip", "cpc", "curl", "apv")},
 }
 
 
@@ -349,7 +352,9 @@ def labelled_data(cfg: MazeConfig, name: str, arm: str, seed: int) -> OfflineDat
 
 # ----------------------------------------------------------------------------------- pretraining
 def icvf_overrides(cfg: MazeConfig, arm: str) -> dict[str, Any]:
-    return {**cfg.pretrain.icvf, **(ARMS[arm].representation or {})}
+    """The arm's pretrainer config: ``pretrain.icvf`` for the ICVF arms, then the arm's own overrides."""
+    base = cfg.pretrain.icvf if ARMS[arm].method == "icvf" else {}
+    return {**base, **(ARMS[arm].representation or {})}
 
 
 def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
@@ -357,6 +362,7 @@ def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
     key = config_key({
         "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
         "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": stage_code(cfg, "pretrain"),
+        **({"method": ARMS[arm].method} if ARMS[arm].method != "icvf" else {}),
     })
     return Path(cfg.cache_dir) / "icvf" / f"{name}-{arm}-s{seed}-{key}.pt"
 
@@ -365,7 +371,7 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
     """Pre-train (or resume, or reuse) one arm's ICVF on dataset ``name``; returns the checkpoint path."""
     import torch as th
 
-    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.baselines import make_pretrainer
 
     th.set_num_threads(1)
     cfg = MazeConfig.from_dict(cfg_dict)
@@ -374,7 +380,8 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
     if done.exists():
         return str(path)
     passive = load_dataset(cfg, name).passive()
-    model = ICVF(passive, icvf_overrides(cfg, arm), preset=cfg.pretrain.preset, seed=seed, device="cpu")
+    model = make_pretrainer(ARMS[arm].method, passive, icvf_overrides(cfg, arm), preset=cfg.pretrain.preset,
+                            seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
     done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
@@ -383,9 +390,15 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
 
 # ----------------------------------------------------------------------------------- downstream
 def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
+    """The arm's mode, placement, alpha and steps: its ``arm_settings`` over the section's defaults (a
+    comparison method's alpha defaults to the paper's AntMaze value for it)."""
+    from sb3_icvf.baselines import PAPER_ALPHA
+
     over = cfg.arm_settings.get(arm, {})
+    method = ARMS[arm].method
+    alpha = cfg.alpha if method == "icvf" else PAPER_ALPHA[method]["antmaze"]
     return {"mode": over.get("mode", cfg.mode), "placement": over.get("placement", cfg.placement),
-            "alpha": float(over.get("alpha", cfg.alpha)), "steps": int(over.get("steps", cfg.steps))}
+            "alpha": float(over.get("alpha", alpha)), "steps": int(over.get("steps", cfg.steps))}
 
 
 def make_eval_env(cfg: MazeConfig, task: MazeTask) -> Any:
@@ -434,15 +447,15 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
 
 def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[str, Any]:
     """The IQL policy's kwargs: the representation as V's first layers (or every net's, ``shared``)."""
+    from sb3_icvf.baselines import load_pretrainer
     from sb3_icvf.extractor import icvf_policy_kwargs
-    from sb3_icvf.icvf import ICVF
 
     arch = [int(h) for h in cfg.downstream.net_arch]
     if ARMS[arm].representation is None:
         return {"net_arch": arch}
     setting = arm_setting(cfg.downstream, arm)
     ckpt = pretrain_path(cfg, name, arm, seed)
-    depth = len(ICVF.load(ckpt, device="cpu").config.hidden_dims)
+    depth = len(load_pretrainer(ckpt, device="cpu").config.hidden_dims)
     # phi(s) takes the place of V's first `depth` layers: V = head(phi(s)) keeps V's depth
     net_arch = {"pi": arch, "qf": arch, "vf": arch[depth:]} if setting["placement"] == "v_only" else arch
     return icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", net_arch=net_arch,

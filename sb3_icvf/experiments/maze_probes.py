@@ -35,13 +35,13 @@ def _feature_fn(kind: str, ckpt: str | None, space: Any, seed: int = 12345) -> t
     """A differentiable torch map obs -> features, and the ICVF behind it (None for raw_state)."""
     import torch as th
 
-    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.baselines import load_pretrainer
 
     if kind == "raw_state":
         return (lambda x: x), None
-    model = ICVF.load(ckpt, device="cpu")
+    model = load_pretrainer(ckpt, device="cpu")
     if kind == "random_init":
-        model = ICVF(None, model.config, observation_space=space, seed=seed, device="cpu")
+        model = type(model)(None, model.config, observation_space=space, seed=seed, device="cpu")
     net = model.network.eval()
 
     def fn(x: th.Tensor) -> th.Tensor:
@@ -196,7 +196,8 @@ def run_maze_probes(
         kinds = ["raw_state", "random_init", *reps]
         table = {}
         for kind in kinds:
-            fn, model = _feature_fn(kind, ckpts[reps[0]] if kind == "random_init" else ckpts.get(kind), frames.observation_space)
+            ref = ckpts.get("icvf", ckpts[reps[0]])  # random_init: an untrained network of the ICVF's shape
+            fn, model = _feature_fn(kind, ref if kind == "random_init" else ckpts.get(kind), frames.observation_space)
             vals = value_probe(fn, obs, grid, goal_xy, test, speed=speed, radius=GOAL_RADIUS)
             with th.no_grad():
                 feats = fn(th.as_tensor(obs)).numpy()
@@ -206,7 +207,7 @@ def run_maze_probes(
                 results[f"{name}/{kind}_{key}"] = value
                 if d_i == 0:
                     results[f"{kind}_{key}"] = value
-            if model is not None and kind != "random_init":
+            if model is not None and kind != "random_init" and hasattr(model, "value"):
                 plot_vzz_heatmaps(model, obs, grid, out / f"vzz_{name}_{kind}.png", f"{name} {kind}: V(s, z, z)", seed=seed)
         cols = list(next(iter(table.values())))
         lines += [f"\n{name} (seed-{cfg.seeds[0]} representations, {goals} goals, {len(obs)} states, a fifth held out)\n",
