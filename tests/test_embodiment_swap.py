@@ -200,3 +200,24 @@ def test_a_stopped_unit_resumes_from_its_last_evaluation(tmp_path: Path, monkeyp
     result = es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
     assert [r["step"] for r in result["rows"]] == [20, 40]
     assert not list((tmp_path / "cache" / "iql").glob("*.zip"))  # removed once the unit finished
+
+
+def test_comparison_methods_run_as_arms(tmp_path: Path) -> None:
+    """A comparison method is one name in ``arms``: it pre-trains on the same frames, is plugged in the
+    same way, gets the paper's XMagical alpha, and the report and probes take it."""
+    values = yaml.safe_load(SMOKE.read_text())
+    values.update(cache_dir=str(tmp_path / "cache"), seeds=[0], arms=["vip_cross", "cpc_same"], workers=1)
+    values["pretrain"].update(steps=5, icvf={})
+    values["downstream"].update(transitions=100, steps=4, eval_interval=2, eval_episodes=1, arm_settings={})
+    values["probe_episodes"] = 5
+    cfg = es.SwapConfig.from_dict(values)
+    assert es.arm_setting(cfg.downstream, "vip_cross")["alpha"] == 10.0
+    assert es.arm_setting(cfg.downstream, "cpc_same")["alpha"] == 1.0
+    out = tmp_path / "out"
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["gripper/vip_cross/n_seeds"] == 1 and summary["gripper/cpc_same/n_seeds"] == 1
+    from sb3_icvf.checkpoint import load_checkpoint
+
+    assert load_checkpoint(es.pretrain_path(cfg, "vip_cross", 0))["method"] == "vip"
+    assert "vip_cross_return_r2" in json.loads((out / "probes.json").read_text())

@@ -69,7 +69,10 @@ class ArmSpec:
     learner: str = "iql"  # "iql" or "bc"
     description: str = ""
     pretrain_from: str | None = None  # reuse this arm's pre-training (variants of one representation)
+    method: str = "icvf"  # the pretrainer (sb3_icvf.baselines.METHODS): icvf, vip, cpc, curl, apv
 
+
+_STICKS = ("Shortstick", "Mediumstick", "Longstick")
 
 ARMS: dict[str, ArmSpec] = {
     "none": ArmSpec(None, "subsample", description="IQL from scratch on the labelled subsample"),
@@ -84,6 +87,11 @@ ARMS: dict[str, ArmSpec] = {
         ("Shortstick", "Mediumstick", "Longstick"), "subsample", pretrain_from="icvf_cross",
         description="icvf_cross's checkpoint, meant for arm_settings such as {mode: frozen}",
     ),
+    # the paper's comparison methods on the same passive frames: other bodies (_cross) or the Gripper (_same)
+    **{f"{m}_cross": ArmSpec(_STICKS, "subsample", method=m, description=f"{m} on the sticks' frames")
+       for m in ("vip", "cpc", "curl", "apv")},
+    **{f"{m}_same": ArmSpec(("Gripper",), "subsample", method=m, description=f"{m} on the Gripper's frames")
+       for m in ("vip", "cpc", "curl", "apv")},
 }
 
 
@@ -281,6 +289,7 @@ def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
         "data": [data_path(Path("."), s).name for s in specs],
         "pretrain": dataclasses.asdict(cfg.pretrain) | {"per_seed": None},
         "seed": seed, "code": code_version(*PRETRAIN_CODE),
+        **({"method": spec.method} if spec.method != "icvf" else {}),
     })
 
 
@@ -294,8 +303,8 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     """Pre-train (or resume, or reuse) one arm's ICVF; returns the checkpoint path."""
     import torch as th
 
+    from sb3_icvf.baselines import make_pretrainer
     from sb3_icvf.data.passive import PassiveDataset
-    from sb3_icvf.icvf import ICVF
 
     th.set_num_threads(1)
     cfg = SwapConfig.from_dict(cfg_dict)
@@ -308,7 +317,9 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     bodies = ARMS[arm].passive or ()
     passives = [load_embodiment(cache, cfg.data, body)[1].passive() for body in bodies]
     passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
-    model = ICVF(passive, cfg.pretrain.icvf, preset=cfg.pretrain.preset, seed=seed, device="cpu")
+    method = ARMS[arm].method
+    config = cfg.pretrain.icvf if method == "icvf" else {}
+    model = make_pretrainer(method, passive, config, preset=cfg.pretrain.preset, seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
     done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
@@ -317,11 +328,16 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
 
 # ----------------------------------------------------------------------------------- downstream
 def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
+    """The arm's settings over the section's defaults (a comparison method's alpha: the paper's XMagical one)."""
+    from sb3_icvf.baselines import PAPER_ALPHA
+
     over = cfg.arm_settings.get(arm, {})
+    method = ARMS[arm].method
+    alpha = cfg.alpha if method == "icvf" else PAPER_ALPHA[method]["xmagical"]
     return {
         "mode": over.get("mode", cfg.mode),
         "placement": over.get("placement", cfg.placement),
-        "alpha": float(over.get("alpha", cfg.alpha)),
+        "alpha": float(over.get("alpha", alpha)),
         "steps": int(over.get("steps", cfg.steps)),
     }
 
@@ -462,7 +478,7 @@ def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
 def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
 
-    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.baselines import load_pretrainer
 
     _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
     ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
@@ -482,10 +498,11 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
         feats["raw_state"] = obs
     first = next(iter(ckpts.values()), None)
     if first is not None:
-        rand = ICVF(None, ICVF.load(first).config, observation_space=mixed.observation_space, seed=12345, device="cpu")
+        ref = load_pretrainer(ckpts.get("icvf_cross", first), device="cpu")
+        rand = type(ref)(None, ref.config, observation_space=mixed.observation_space, seed=12345, device="cpu")
         feats["random_init"] = rand.representation(raw)
     for arm, path in ckpts.items():
-        feats[arm] = ICVF.load(path, device="cpu").representation(raw)
+        feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
     out: dict[str, float] = {}
     for fname, x in feats.items():
         x = np.asarray(x, dtype=np.float64)
@@ -594,7 +611,9 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     plot_curves(rows, cfg.arms, out / "learning_curves.png")
     probes: dict[str, float] = {}
     if ckpts:
-        plot_vzz(cfg, ckpts, out / "vzz_expert_episode.png")
+        icvf_ckpts = {a: c for a, c in ckpts.items() if ARMS[a].method == "icvf"}  # the ones with a V(s, z, z)
+        if icvf_ckpts:
+            plot_vzz(cfg, icvf_ckpts, out / "vzz_expert_episode.png")
         probes = run_probes(cfg, ckpts)
         write_json(out / "probes.json", probes)
         names = [t for t in ("return", "debris_to_goal", "robot_xy", "heading", "debris_xy")
