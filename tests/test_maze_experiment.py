@@ -86,8 +86,8 @@ def test_v_only_placement_puts_phi_in_place_of_v_first_layers(tmp_path: Path) ->
 def test_bad_input_is_named(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown dataset 'antmaze-giant-diverse'.*antmaze-medium-diverse"):
         mx.MazeConfig(datasets=["antmaze-giant-diverse"])
-    with pytest.raises(ValueError, match="unknown arm 'vip'.*icvf_no_intent"):
-        mx.MazeConfig(arms=["none", "vip"])
+    with pytest.raises(ValueError, match="unknown arm 'rlv'.*icvf_no_intent"):
+        mx.MazeConfig(arms=["none", "rlv"])
     with pytest.raises(ValueError, match=r"goal cell of Medium \[0, 0\] lies inside a wall"):
         mx.MazeConfig.from_dict({"datasets": ["antmaze-medium-play"], "downstream": {"goal_cells": {"Medium": [0, 0]}}})
     with pytest.raises(ValueError, match="outside the UMaze maze"):
