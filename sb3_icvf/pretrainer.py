@@ -104,7 +104,7 @@ class Pretrainer:
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {"state": {}}
     BUILDER: ClassVar[Callable[[Any, gym.spaces.Box], nn.Module]]
     USES_TARGET: ClassVar[bool] = True
-    SUPPORTS_DISTRIBUTED: ClassVar[bool] = False
+    SUPPORTS_DISTRIBUTED: ClassVar[bool] = True  # under torchrun: rank 0's start, gradients averaged
     CHUNK = 64  # batches of indices drawn per sampler call
 
     def __init__(
@@ -302,15 +302,41 @@ class Pretrainer:
 
         As the ICVF release, the target moves towards the parameters *before* this step's update.
         """
-        obs, floats = self.sample_batch()
-        obs = self.augment_batch(obs, self.num_timesteps)
-        loss, info = self.loss((obs, floats))
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        with distributed.collective_errors(self.num_timesteps, self.dist):
+            if self.dist.enabled and not getattr(self, "_ranks_synced", False):
+                self._sync_start()
+            obs, floats = self.sample_batch()
+            obs = self.augment_batch(obs, self.num_timesteps)
+            loss, info = self.loss((obs, floats))
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if self.dist.enabled:
+                self._average_gradients()
         self.update_target()
         self.optimizer.step()
         info["loss"] = loss.detach()
         return info
+
+    def _sync_start(self) -> None:
+        """First step of a distributed run: every rank starts from rank 0's online and target parameters."""
+        distributed.broadcast_module(self.network, info=self.dist)
+        if self.target_network is not None:
+            distributed.broadcast_module(self.target_network, info=self.dist)
+        self._ranks_synced = True
+
+    def _average_gradients(self) -> None:
+        """Average the optimiser's gradients over ranks in one all-reduce (what DDP's reducer does), so a step
+        of N ranks x b is a step on the global batch N x b and the parameters stay equal on every rank."""
+        params = [p for group in self.optimizer.param_groups for p in group["params"] if p.grad is not None]
+        if not params:
+            return
+        flat = th.cat([p.grad.reshape(-1) for p in params])
+        flat = distributed.all_reduce_mean(flat, self.dist)
+        offset = 0
+        for p in params:
+            n = p.grad.numel()
+            p.grad.copy_(flat[offset : offset + n].view_as(p.grad))
+            offset += n
 
     def _flush_losses(self) -> None:
         if self._pending:

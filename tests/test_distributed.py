@@ -352,3 +352,32 @@ def test_shard_plan_cuts_whole_episodes_and_names_impossible_splits() -> None:
         ShardPlan.by_episode(ds, 9)
     with pytest.raises(ValueError, match="does not begin an episode"):
         ds.rows(5, 20)
+
+
+def _train_method(rank: int, method: str, steps: int) -> dict[str, Any]:
+    from sb3_icvf.baselines import make_pretrainer
+
+    model = make_pretrainer(method, _dataset(), {"hidden_dims": (16, 8), "batch_size": 16}, seed=0, device="cpu")
+    first = model._indices(0)[0].copy() if hasattr(model, "_indices") else None
+    model.fit(steps, log_interval=0)
+    nets = [model.network] + ([model.target_network] if model.target_network is not None else [])
+    flats = [distributed.gather_flat(distributed.flat_parameters(n)) for n in nets]
+    return {"flats": [[t.numpy() for t in f] for f in flats], "first": first}
+
+
+@pytest.mark.parametrize("method", ["vip", "cpc", "curl", "apv"])
+def test_every_method_sharing_the_trainer_runs_under_torchrun(method: str) -> None:
+    """The comparison methods share the ICVF's trainer, so they run distributed too: rank 0's start,
+    gradients averaged over ranks, parameters (and targets) identical on both ranks after k steps."""
+    from sb3_icvf.baselines import make_pretrainer
+
+    rank0, rank1 = _ok(run_ranks(_train_method, method, 4))
+    init = distributed.flat_parameters(
+        make_pretrainer(method, _dataset(), {"hidden_dims": (16, 8), "batch_size": 16}, seed=0, device="cpu").network
+    ).numpy()
+    for out in (rank0, rank1):
+        for per_rank in out["flats"]:
+            np.testing.assert_array_equal(per_rank[0], per_rank[1])
+        assert not np.allclose(out["flats"][0][0], init)
+    if rank0["first"] is not None:
+        assert not np.array_equal(rank0["first"], rank1["first"])  # each rank draws its own batches
