@@ -156,17 +156,18 @@ def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path) -> None:
 
 
 def test_script_overrides_and_missing_config(tmp_path: Path) -> None:
+    from sb3_icvf.experiments.common import apply_overrides
     from scripts import embodiment_swap as script
 
-    values = script.apply_overrides({"downstream": {"alpha": 10}}, ["downstream.alpha=1", "seeds=[100, 101]",
+    values = apply_overrides({"downstream": {"alpha": 10}}, ["downstream.alpha=1", "seeds=[100, 101]",
                                                                     "downstream.arm_settings.icvf_cross.mode=frozen"])
     cfg = es.SwapConfig.from_dict(values)
     assert cfg.downstream.alpha == 1 and cfg.seeds == [100, 101]
     assert es.arm_setting(cfg.downstream, "icvf_cross")["mode"] == "frozen"
     with pytest.raises(ValueError, match="KEY=VALUE"):
-        script.apply_overrides({}, ["alpha"])
+        apply_overrides({}, ["alpha"])
     with pytest.raises(ValueError, match="unknown downstream keys"):
-        es.SwapConfig.from_dict(script.apply_overrides({}, ["downstream.alfa=1"]))
+        es.SwapConfig.from_dict(apply_overrides({}, ["downstream.alfa=1"]))
     with pytest.raises(SystemExit):
         script.main(["--config", str(tmp_path / "missing.yml")])
 

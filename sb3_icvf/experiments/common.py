@@ -16,12 +16,58 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from sb3_icvf.data.io import atomic_write, write_json
+
+
+@dataclass
+class PretrainConfig:
+    """Pre-training settings: a preset, overrides of the method's config, and the step count."""
+
+    preset: str = "state"
+    steps: int = 20_000
+    icvf: dict = field(default_factory=dict)
+    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
+
+
+def run_experiment_script(
+    argv: list[str] | None, doc: str, config_cls: Any, run: Callable[..., dict[str, Any]], outputs: str,
+    *, report_only: bool = False,
+) -> int:
+    """The thin scripts' shared entry: ``--config``, ``--out``, ``--workers``, ``--set`` (and ``--report-only``)."""
+    import argparse
+
+    import yaml
+
+    parser = argparse.ArgumentParser(description=doc.split("\n")[0])
+    parser.add_argument("--config", required=True, help="experiment YAML (zoo_configs/experiments/*.yml)")
+    parser.add_argument("--out", default=None, help="results folder (default results/<name>)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel processes (overrides the config)")
+    if report_only:
+        parser.add_argument("--report-only", action="store_true",
+                            help="rebuild the report from the finished units in OUT/runs (no training)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
+    args = parser.parse_args(argv)
+    path = Path(args.config)
+    if not path.is_file():
+        parser.error(f"config {path} does not exist")
+    try:
+        cfg = config_cls.from_dict(apply_overrides(yaml.safe_load(path.read_text()) or {}, args.set))
+    except ValueError as err:
+        parser.error(str(err))
+    if args.workers is not None:
+        cfg.workers = args.workers
+    out = args.out or f"results/{cfg.name}"
+    kwargs = {"report_only": True} if getattr(args, "report_only", False) else {}
+    result = run(cfg, out, **kwargs)
+    print(result["table"])
+    print(f"results in {out}/ ({outputs})")
+    return 0
 
 
 def check_keys(values: dict[str, Any], cls: type, where: str) -> None:
@@ -240,6 +286,7 @@ def ridge_r2(x: np.ndarray, targets: dict[str, np.ndarray], test: np.ndarray, la
 
 
 __all__ = [
+    "PretrainConfig",
     "apply_overrides",
     "check_keys",
     "choice",
@@ -248,6 +295,7 @@ __all__ = [
     "map_jobs",
     "plot_learning_curves",
     "read_metrics",
+    "run_experiment_script",
     "ridge_r2",
     "sections_from_dict",
     "summary_entries",

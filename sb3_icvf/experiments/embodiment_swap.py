@@ -34,9 +34,7 @@ import yaml
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
 from sb3_icvf.experiments.common import (
-    choice as _choice,
-)
-from sb3_icvf.experiments.common import (
+    PretrainConfig,
     code_version,
     map_jobs,
     plot_learning_curves,
@@ -46,6 +44,7 @@ from sb3_icvf.experiments.common import (
     train_offline_unit,
     write_metrics_csv,
 )
+from sb3_icvf.experiments.common import choice as _choice
 from sb3_icvf.experiments.common import (
     config_key as _key,
 )
@@ -133,16 +132,6 @@ class DataConfig:
         for body, name in self.experts.items():
             _choice(body, EMBODIMENTS, "embodiment in data.experts")
             _choice(name, ("expert", "reactive"), f"expert for {body}")
-
-
-@dataclass
-class PretrainConfig:
-    """ICVF settings: a preset, overrides of :class:`~sb3_icvf.icvf.ICVFConfig`, and the step count."""
-
-    preset: str = "state"
-    steps: int = 20_000
-    icvf: dict = field(default_factory=dict)
-    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
 
 
 @dataclass

@@ -35,6 +35,7 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.common import PretrainConfig as _PretrainConfig
 from sb3_icvf.experiments.common import (
     choice,
     code_version,
@@ -130,13 +131,10 @@ class DataConfig:
 
 
 @dataclass
-class PretrainConfig:
-    """ICVF settings: a preset, overrides of :class:`~sb3_icvf.icvf.ICVFConfig`, and the step count."""
+class PretrainConfig(_PretrainConfig):
+    """Pre-training settings; the paper's AntMaze length by default."""
 
-    preset: str = "state"
     steps: int = 250_000
-    icvf: dict = field(default_factory=dict)
-    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
 
 
 @dataclass
@@ -231,7 +229,7 @@ def grid_of(task: MazeTask) -> Any:
     return maze_grid(task.maze, task.body)
 
 
-def _free_cell(cfg: MazeConfig, maze: str, cell: Any, what: str) -> tuple[int, int]:
+def _free_cell(maze: str, cell: Any, what: str) -> tuple[int, int]:
     from envs.maze import maze_map
 
     rows = maze_map(maze)
@@ -245,12 +243,12 @@ def _free_cell(cfg: MazeConfig, maze: str, cell: Any, what: str) -> tuple[int, i
 
 def goal_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
     """The evaluation goal cell of ``maze`` (config override or :data:`GOAL_CELLS`), checked free."""
-    return _free_cell(cfg, maze, cfg.downstream.goal_cells.get(maze, GOAL_CELLS[maze]), f"goal cell of {maze}")
+    return _free_cell(maze, cfg.downstream.goal_cells.get(maze, GOAL_CELLS[maze]), f"goal cell of {maze}")
 
 
 def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
     """The evaluation start cell, checked free."""
-    return _free_cell(cfg, maze, cfg.downstream.start_cell, f"start cell of {maze}")
+    return _free_cell(maze, cfg.downstream.start_cell, f"start cell of {maze}")
 
 
 # ----------------------------------------------------------------------------------- data
