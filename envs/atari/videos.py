@@ -144,11 +144,13 @@ def write_game_video(
     corruptions: Sequence[str] = CORRUPTIONS,
     policy: str = "controller",
     seed: int = 0,
+    epsilon: float = CONTROLLER_EPSILON,
 ) -> dict[str, Any]:
     """Play ``game`` with ``policy`` and write ``num_frames`` video frames of it to ``path`` (atomically).
 
     ``path`` ends in one of :data:`VIDEO_CODECS` (.mp4, .mkv, .avi, .webm); ``size`` is (width, height);
-    ``fps`` (at most 60) is the video's frame rate. Episodes that end are restarted, as in a long recording.
+    ``fps`` (at most 60) is the video's frame rate; ``epsilon`` is the controller's random-action rate (a
+    player other than the one that makes an experiment's actionful data). Episodes that end are restarted, as in a long recording.
     Returns the metadata (``video_id`` = file stem, ``clip_window``, ``num_frames``, ``fps``, ``frame_skip``,
     ...).
     """
@@ -178,6 +180,8 @@ def write_game_video(
         raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise ValueError(f"seed must be an int, got {seed!r}")
+    if isinstance(epsilon, bool) or not isinstance(epsilon, int | float) or not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
 
     rng = np.random.default_rng(seed)
     corrupt = _Corruptor((width, height), corruptions, rng)
@@ -188,7 +192,7 @@ def write_game_video(
     agent: Any = (
         make_controller(
             name,
-            epsilon=CONTROLLER_EPSILON,
+            epsilon=float(epsilon),
             seed=int(seed),
             action_meanings=env.unwrapped.get_action_meanings(),
         )
@@ -236,6 +240,7 @@ def write_game_video(
         "frame_skip": suggested_frame_skip(float(fps)),
         "corruptions": [c for c in CORRUPTIONS if c in corruptions],
         "policy": policy,
+        **({"epsilon": float(epsilon)} if policy == "controller" else {}),
         "seed": int(seed),
         "game_frames": int(shown[-1]) + 1,
         "episodes": episodes,

@@ -37,9 +37,10 @@ class PretrainConfig:
 
 def run_experiment_script(
     argv: list[str] | None, doc: str, config_cls: Any, run: Callable[..., dict[str, Any]], outputs: str,
-    *, report_only: bool = False,
+    *, report_only: bool = False, json_key: str | None = None,
 ) -> int:
-    """The thin scripts' shared entry: ``--config``, ``--out``, ``--workers``, ``--set`` (and ``--report-only``)."""
+    """The thin scripts' shared entry: ``--config``, ``--out``, ``--workers``, ``--set`` (and ``--report-only``;
+    with ``json_key``, ``--json PATH`` also writes that entry of the run's result, e.g. its probes)."""
     import argparse
 
     import yaml
@@ -51,6 +52,8 @@ def run_experiment_script(
     if report_only:
         parser.add_argument("--report-only", action="store_true",
                             help="rebuild the report from the finished units in OUT/runs (no training)")
+    if json_key:
+        parser.add_argument("--json", default=None, metavar="PATH", help=f"also write the run's {json_key} here")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
     args = parser.parse_args(argv)
     path = Path(args.config)
@@ -65,6 +68,8 @@ def run_experiment_script(
     out = args.out or f"results/{cfg.name}"
     kwargs = {"report_only": True} if getattr(args, "report_only", False) else {}
     result = run(cfg, out, **kwargs)
+    if json_key and args.json:
+        write_json(Path(args.json), result[json_key])
     print(result["table"])
     print(f"results in {out}/ ({outputs})")
     return 0

@@ -1,0 +1,148 @@
+"""The Atari experiment (scripts/atari_from_videos.py): the smoke config runs every stage (videos made and
+ingested, labelled and oracle data, pre-training, CQL QR-DQN in each mode, the action probe, V(s, z, z)),
+resumes from its cache, and bad input (an unknown game or arm, a video folder without the manifest's
+videos, a replay folder without the checkpoints asked for) is a clear error."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ale_py")
+pytest.importorskip("cv2")
+
+from sb3_icvf.data.offline import OfflineDataset  # noqa: E402
+from sb3_icvf.data.passive import PassiveDataset  # noqa: E402
+from sb3_icvf.experiments import atari as ax  # noqa: E402
+from sb3_icvf.experiments.common import read_metrics  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "zoo_configs" / "experiments" / "atari_smoke.yml"
+
+
+def _smoke(cache: Path, **over: object) -> ax.AtariConfig:
+    values = ax.AtariConfig.from_yaml(SMOKE).to_dict()
+    values.update(cache_dir=str(cache), **over)
+    return ax.AtariConfig.from_dict(values)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[ax.AtariConfig, Path, dict]:
+    root = tmp_path_factory.mktemp("atari")
+    cfg = _smoke(root / "cache")
+    out = root / "out"
+    return cfg, out, ax.run_atari(cfg, out, log=lambda _: None)
+
+
+def test_smoke_writes_every_output(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:
+    cfg, out, result = smoke_run
+    for name in ("config.yaml", "metrics.csv", "table.md", "learning_curves.png", "vzz_probe_episode.png",
+                 "summary.json", "probes.json"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    for arm in cfg.arms:
+        assert summary[f"pong/{arm}/n_seeds"] == 1
+        assert np.isfinite(summary[f"pong/{arm}/mean"]) and summary[f"pong/{arm}/std"] == 0.0
+    rows = read_metrics(out / "metrics.csv")
+    assert {r["arm"] for r in rows} == set(cfg.arms)
+    assert sorted({int(r["step"]) for r in rows}) == [2, 4]  # learning curves: every eval_interval
+    probes = json.loads((out / "probes.json").read_text())
+    for name in ("icvf", "random", "none"):  # the keys the action probe promises, in [0, 1]
+        assert 0.0 <= probes[f"{name}_action_probe_accuracy"] <= 1.0
+        assert probes[f"pong/{name}_action_probe_accuracy"] == probes[f"{name}_action_probe_accuracy"]
+    assert result["probes"] == probes
+    table = result["table"]
+    assert table.splitlines()[0] == "| arm | Pong | Pong (mean over evaluations) |"
+    assert "Action probe" in table and "| majority_class |" in table
+    units = {r["arm"]: r for r in ax.finished_units(cfg, out)}
+    assert units["icvf"]["setting"]["mode"] == "regularised" and units["icvf"]["setting"]["alpha"] == 10.0
+    assert units["icvf_frozen"]["setting"]["mode"] == "frozen"
+    assert units["none"]["setting"]["mode"] == "finetuned"
+    assert units["oracle"]["labelled"] == 200 and units["none"]["labelled"] == 300
+
+
+def test_smoke_data_is_what_the_config_asks(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:
+    cfg, _, _ = smoke_run
+    passive = PassiveDataset.from_npz(ax.passive_path(cfg, "Pong"))
+    assert passive.obs_shape == (4, 84, 84) and passive.observations.dtype == np.uint8
+    assert passive.metadata["source"] == "videos"  # ingested from the generated, corrupted video
+    assert 100 <= len(passive) <= 130  # 240 frames at 30 fps, frame skip 2
+    video = passive.metadata["videos"][0]
+    assert video["frame_skip"] == 2
+    manifest = ax.passive_path(cfg, "Pong").with_suffix("") / "manifest.yaml"
+    assert manifest.is_file()
+    labelled = OfflineDataset.from_npz(ax.labelled_path(cfg, "Pong"))
+    assert len(labelled) == 300 and labelled.metadata["epsilon"] == 0.3
+    oracle = OfflineDataset.from_npz(ax.oracle_path(cfg, "Pong"))
+    assert oracle.metadata["epsilon"] == cfg.videos.epsilon  # the videos' player, not the labelled data's
+
+
+def test_rerun_reuses_the_cache_and_report_only_matches(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:
+    cfg, out, result = smoke_run
+    stamps = {p: p.stat().st_mtime_ns for p in Path(cfg.cache_dir).rglob("*.npz")}
+    again = ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "code": {}}), out, log=lambda _: None)
+    assert again["table"] == result["table"]
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no dataset was remade
+    report = ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "code": {}}),
+                          out, log=lambda _: None, report_only=True)
+    assert report["table"] == result["table"]
+    with pytest.raises(FileNotFoundError, match="have not run yet"):
+        ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "seeds": [0, 5]}), out, log=lambda _: None,
+                     report_only=True)
+
+
+def test_linear_probe_reads_a_linear_rule() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(400, 5))
+    actions = (x[:, 0] > 0).astype(np.int64) + 2 * (x[:, 1] > 0)
+    test = np.arange(400) >= 300
+    assert ax.linear_probe_accuracy(x, actions, test, 4) > 0.8
+    assert ax.linear_probe_accuracy(rng.normal(size=(400, 5)), actions, test, 4) < 0.5
+
+
+def test_bad_config_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown game"):
+        _smoke(tmp_path, games=["Pacman"])
+    with pytest.raises(ValueError, match="unknown arm 'icvf_magic'"):
+        _smoke(tmp_path, arms=["none", "icvf_magic"])
+    with pytest.raises(ValueError, match="unknown experiment config keys"):
+        ax.AtariConfig.from_dict({"gmaes": ["Pong"]})
+    with pytest.raises(ValueError, match="unknown downstream keys"):
+        ax.AtariConfig.from_dict({"downstream": {"stepz": 3}})
+    with pytest.raises(ValueError, match="oracle arm needs videos made here"):
+        _smoke(tmp_path, videos={"video_dir": str(tmp_path)})
+    with pytest.raises(ValueError, match="no pre-training to regularise"):
+        ax.arm_setting(ax.DownstreamConfig(arm_settings={"none": {"mode": "regularised"}}), "none")
+    with pytest.raises(ValueError, match="may not set"):
+        ax.DownstreamConfig(cql={"policy_kwargs": {}})
+
+
+def test_video_folder_without_the_manifests_videos(tmp_path: Path) -> None:
+    folder = tmp_path / "videos"
+    folder.mkdir()
+    (folder / "manifest.yaml").write_text(
+        "videos:\n  - {game: Pong, video_id: abc, clip_window: [0, 0, 160, 120], start_frame: 0, frame_skip: 1}\n")
+    cfg = _smoke(tmp_path / "cache", arms=["none", "icvf"], videos={"video_dir": str(folder)})
+    with pytest.raises(FileNotFoundError, match=r"holds none of the manifest's 1 Pong videos \(e.g. abc.mp4\)"):
+        ax.make_passive(cfg.to_dict(), "Pong")
+    cfg = _smoke(tmp_path / "cache", games=["Breakout"], arms=["none"], videos={"video_dir": str(folder)})
+    with pytest.raises(ValueError, match="has no Breakout videos"):
+        ax.make_passive(cfg.to_dict(), "Breakout")
+    cfg = _smoke(tmp_path / "cache", arms=["none"], videos={"video_dir": str(tmp_path / "nowhere")})
+    with pytest.raises(FileNotFoundError, match="is not a folder"):
+        ax.make_passive(cfg.to_dict(), "Pong")
+
+
+def test_replay_folder_without_the_checkpoints(tmp_path: Path) -> None:
+    folder = tmp_path / "Pong" / "replay_logs"
+    folder.mkdir(parents=True)
+    cfg = _smoke(tmp_path / "cache", labelled={"replay_dir": str(tmp_path / "{game}" / "replay_logs"),
+                                               "replay_checkpoints": [3, 4], "transitions": 100})
+    with pytest.raises(FileNotFoundError, match=r"lacks the replay checkpoints \[3, 4\]"):
+        ax.make_labelled(cfg.to_dict(), "Pong")
+    cfg = _smoke(tmp_path / "cache", labelled={"replay_dir": str(tmp_path / "missing"), "transitions": 100})
+    with pytest.raises(FileNotFoundError, match="is not a folder"):
+        ax.make_labelled(cfg.to_dict(), "Pong")
