@@ -146,3 +146,21 @@ def test_replay_folder_without_the_checkpoints(tmp_path: Path) -> None:
     cfg = _smoke(tmp_path / "cache", labelled={"replay_dir": str(tmp_path / "missing"), "transitions": 100})
     with pytest.raises(FileNotFoundError, match="is not a folder"):
         ax.make_labelled(cfg.to_dict(), "Pong")
+
+
+def test_script_writes_the_probe_json(smoke_run: tuple[ax.AtariConfig, Path, dict], tmp_path: Path) -> None:
+    from scripts.atari_from_videos import main
+
+    cfg, out, result = smoke_run  # the smoke run's cache: every stage is reused
+    path = tmp_path / "probes.json"
+    assert main(["--config", str(SMOKE), "--out", str(out), "--json", str(path),
+                 "--set", f"cache_dir={cfg.cache_dir}"]) == 0
+    assert json.loads(path.read_text()) == result["probes"]
+
+
+@pytest.mark.parametrize("name", ["atari_smoke", "atari_cpu", "atari_paper"])
+def test_shipped_configs_parse(name: str) -> None:
+    cfg = ax.AtariConfig.from_yaml(ROOT / "zoo_configs" / "experiments" / f"{name}.yml")
+    assert cfg.name == name and {"none", "icvf"} <= set(cfg.arms)
+    for arm in cfg.arms:
+        ax.arm_setting(cfg.downstream, arm)
