@@ -45,8 +45,11 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
     import numpy as np
 
     from sb3_icvf import distributed
-    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.baselines import method_class
 
+    cls = method_class(args.method)
+    if args.shard and args.method != "icvf":
+        raise ValueError(f"--shard (episode sharding) is the ICVF's only; method {args.method!r} samples the whole dataset")
     config: dict[str, Any] = {}
     if args.config:
         cfg_path = Path(args.config)
@@ -74,7 +77,8 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
             "observations: an uncompressed .npz or a .npy folder is memory-mapped and shared by a node's ranks",
             file=sys.stderr,
         )
-    model = ICVF(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir, shard=args.shard)
+    extra = {"shard": True} if args.shard else {}
+    model = cls(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir, **extra)
     model.fit(
         args.steps,
         progress_bar=args.progress,
@@ -83,7 +87,8 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
         checkpoint_interval=args.checkpoint_interval,
     )
     if info.is_main:
-        summary = {"checkpoint": str(args.out), "steps": model.num_timesteps, "features_dim": model.features_dim}
+        summary = {"checkpoint": str(args.out), "method": args.method, "steps": model.num_timesteps,
+                   "features_dim": model.features_dim}
         if info.enabled:
             summary.update(world_size=info.world_size, global_batch_size=model.global_batch_size)
         print(json.dumps(summary))
@@ -202,13 +207,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("pretrain", help="pre-train an ICVF on a local .npz or Minari dataset (resumes --out)")
+    from sb3_icvf.baselines import METHODS
+    from sb3_icvf.icvf import PRESETS
+
+    p = sub.add_parser(
+        "pretrain", help="pre-train an ICVF (or --method vip|cpc|curl|apv) on a local .npz or Minari dataset (resumes --out)"
+    )
+    p.add_argument("--method", default="icvf", choices=sorted(METHODS),
+                   help="representation learner (default icvf; the others are the paper's comparison methods)")
     p.add_argument("--data", required=True, help=".npz file, .npy folder, Minari dataset id or Minari dataset folder")
     p.add_argument("--obs-key", default=None, help="key of dict observations in a Minari dataset")
     p.add_argument("--out", required=True, help="checkpoint path (resumed from when it exists)")
     p.add_argument("--steps", type=int, required=True, help="total gradient steps")
-    p.add_argument("--config", default=None, help="YAML mapping of ICVF config keys")
-    p.add_argument("--preset", default=None, choices=["state", "image"])
+    p.add_argument("--config", default=None, help="YAML mapping of the method's config keys")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS))
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one config key")
     p.add_argument("--log-dir", default=None, help="folder for csv and tensorboard logs")
     p.add_argument("--log-interval", type=int, default=1000)

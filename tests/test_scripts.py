@@ -70,6 +70,33 @@ def test_cli_pretrain_and_resume(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 30
 
 
+@pytest.mark.parametrize("method", ["vip", "cpc", "curl", "apv"])
+def test_cli_pretrain_another_method(tmp_path, capsys, method):
+    from sb3_icvf.baselines import load_pretrainer
+
+    data = _npz(tmp_path)
+    ckpt = tmp_path / f"{method}.pt"
+    args = ["pretrain", "--method", method, "--data", str(data), "--out", str(ckpt), "--log-interval", "0",
+            "--set", "hidden_dims=[16,8]", "--set", "batch_size=16"]
+    assert cli_main([*args, "--steps", "3"]) == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["method"] == method and line["steps"] == 3 and line["features_dim"] == 8
+    assert load_pretrainer(ckpt, device="cpu").METHOD == method
+    assert cli_main([*args, "--steps", "5"]) == 0  # resumes its own checkpoint
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 5
+    # resuming another method's checkpoint is an error that names both
+    code = cli_main(["pretrain", "--data", str(data), "--out", str(ckpt), "--steps", "6", "--log-interval", "0",
+                     "--set", "hidden_dims=[16,8]", "--set", "batch_size=16"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert method in err and "icvf" in err.lower()
+    assert cli_main([*args, "--steps", "6", "--shard"]) == 2
+    assert "--shard" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # an unknown method: argparse lists the valid ones
+        cli_main(["pretrain", "--method", "byol", "--data", str(data), "--out", str(ckpt), "--steps", "1"])
+    assert "invalid choice: 'byol' (choose from 'apv', 'cpc', 'curl', 'icvf', 'vip')" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [

@@ -117,6 +117,28 @@ def test_pretrain_then_iql_on_the_checkpoint(zoo):
     assert model.representation_alpha == 1.0 and not model.policy.vf_features_extractor.freeze
 
 
+def test_pretrain_another_method_then_iql_regularised_on_it(zoo):
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.zoo.pretrain import check_pretrain_section
+
+    conf = write_conf(zoo["root"] / "vip.yml", SWEEP, method="vip", n_timesteps=10, dataset=TINY_SWEEP,
+                      hidden_dims=[16, 16], batch_size=32)
+    main(["pretrain", "--env", SWEEP, "-conf", conf, "-f", str(zoo["logs"]), "--verbose", "0"])
+    ckpt = zoo["logs"] / "vip" / f"{SWEEP}_1" / "vip.pt"
+    assert load_pretrainer(ckpt, device="cpu").METHOD == "vip"
+    iql_conf = write_conf(zoo["root"] / "iql_vip.yml", SWEEP,
+                          **iql_section(checkpoint=str(ckpt), representation_mode="regularised", alpha=1.0))
+    main(["train", "--algo", "iql", "--env", SWEEP, "-conf", iql_conf, "-n", "4", "-f", str(zoo["root"] / "logs_vip"),
+          "--eval-freq", "-1", "--verbose", "0"])
+    model = IQL.load(zoo["root"] / "logs_vip" / "iql" / f"{SWEEP}_1" / f"{SWEEP}.zip")
+    assert model.num_timesteps == 4 and model.representation_alpha == 1.0
+    with pytest.raises(ZooConfigError, match=r"unknown method 'byol'; valid methods: \['apv', 'cpc'"):
+        check_pretrain_section({"method": "byol", "dataset": TINY_SWEEP}, "x")
+    with pytest.raises(ZooConfigError, match=r"unknown key\(s\) \['goal_mode'\].*\(VIPConfig\)"):
+        check_pretrain_section({"method": "vip", "dataset": TINY_SWEEP, "goal_mode": "atari"}, "x")
+
+
 @pytest.mark.parametrize(
     ("section", "error", "match"),
     [

@@ -1,9 +1,11 @@
-"""``python -m sb3_icvf.zoo pretrain``: ICVF pre-training from a zoo-style YAML, laid out like a zoo run.
+"""``python -m sb3_icvf.zoo pretrain``: ICVF (or comparison-method) pre-training from a zoo-style YAML, laid
+out like a zoo run.
 
-The ICVF pretrainer is not an SB3 algorithm, so rl_zoo3's ExperimentManager cannot build it; this command
-reads the same kind of file (one section per env id: ``ICVFConfig`` keys plus ``dataset``, ``n_timesteps``
-and optionally ``preset``) and writes ``<log folder>/icvf/<env>_<run>/icvf.pt`` next to the run's
-``config.yml`` and SB3 logs (csv, tensorboard), numbering runs as rl_zoo3 does.
+The pretrainers are not SB3 algorithms, so rl_zoo3's ExperimentManager cannot build them; this command
+reads the same kind of file (one section per env id: the method's config keys plus ``dataset``,
+``n_timesteps`` and optionally ``preset`` and ``method``: icvf (default), vip, cpc, curl or apv) and writes
+``<log folder>/<method>/<env>_<run>/<method>.pt`` next to the run's ``config.yml`` and SB3 logs (csv,
+tensorboard), numbering runs as rl_zoo3 does.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import yaml
 
 from sb3_icvf.zoo.datasets import ZooConfigError, ZooDataNotFoundError, load_passive_dataset, parse_data_spec
 
-PRETRAIN_KEYS: tuple[str, ...] = ("dataset", "n_timesteps", "preset")
+PRETRAIN_KEYS: tuple[str, ...] = ("dataset", "n_timesteps", "preset", "method")
 
 
 def read_section(conf: str | Path, env_id: str) -> dict[str, Any]:
@@ -39,19 +41,26 @@ def read_section(conf: str | Path, env_id: str) -> dict[str, Any]:
 
 
 def check_pretrain_section(section: dict[str, Any], where: str) -> None:
-    """Raise ZooConfigError for keys that are neither ICVFConfig fields nor ours, or a bad dataset entry."""
-    from sb3_icvf.icvf import PRESETS, ICVFConfig
+    """Raise ZooConfigError for an unknown method, keys that are neither its config's fields nor ours, or a bad
+    dataset entry."""
+    from sb3_icvf.baselines import METHODS
 
-    valid = ICVFConfig.field_names()
+    method = section.get("method", "icvf")
+    if method not in METHODS:
+        raise ZooConfigError(f"{where}: unknown method {method!r}; valid methods: {sorted(METHODS)}")
+    cls = METHODS[method]
+    valid = cls.CONFIG_CLASS.field_names()
     unknown = sorted(set(section) - set(valid) - set(PRETRAIN_KEYS))
     if unknown:
-        raise ZooConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {valid} (ICVFConfig) and {list(PRETRAIN_KEYS)}")
+        raise ZooConfigError(
+            f"{where}: unknown key(s) {unknown}; valid keys: {valid} ({cls.CONFIG_CLASS.__name__}) and {list(PRETRAIN_KEYS)}"
+        )
     if "dataset" not in section:
         raise ZooConfigError(f"{where}: a dataset: key is needed (npz path, Minari id or recipe:NAME)")
     parse_data_spec(section["dataset"], f"{where}: dataset")
     preset = section.get("preset")
-    if preset is not None and preset not in PRESETS:
-        raise ZooConfigError(f"{where}: unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
+    if preset is not None and preset not in cls.PRESETS:
+        raise ZooConfigError(f"{where}: unknown preset {preset!r}; valid presets: {sorted(cls.PRESETS)}")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -83,7 +92,7 @@ def pretrain(argv: list[str]) -> Path:
     """Run the ``pretrain`` command line ``argv``; return the checkpoint written."""
     from rl_zoo3.utils import get_latest_run_id
 
-    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.baselines import METHODS
     from sb3_icvf.zoo.cli import default_conf
 
     args = _parser().parse_args(argv)
@@ -105,16 +114,17 @@ def pretrain(argv: list[str]) -> Path:
     config = {k: v for k, v in section.items() if k not in PRETRAIN_KEYS}
     dataset = load_passive_dataset(section["dataset"], verbose=args.verbose)
 
-    log_path = Path(args.log_folder) / "icvf"
+    method = section.get("method", "icvf")
+    log_path = Path(args.log_folder) / method
     run_dir = log_path / f"{args.env.replace('/', '-')}_{get_latest_run_id(str(log_path), args.env.replace('/', '-')) + 1}"
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yml").write_text(yaml.dump(dict(saved), sort_keys=True))
     (run_dir / "args.yml").write_text(yaml.dump(dict(sorted(vars(args).items()))))
-    model = ICVF(
+    model = METHODS[method](
         dataset, config, preset=section.get("preset"), device=args.device, verbose=args.verbose, log_dir=run_dir
     )
-    checkpoint = run_dir / "icvf.pt"
-    print(f"Pre-training ICVF on {args.env} for {int(steps)} steps; log path: {run_dir}")
+    checkpoint = run_dir / f"{method}.pt"
+    print(f"Pre-training {method} on {args.env} for {int(steps)} steps; log path: {run_dir}")
     model.fit(
         int(steps),
         progress_bar=args.progress,
@@ -122,7 +132,8 @@ def pretrain(argv: list[str]) -> Path:
         checkpoint_path=checkpoint,
         checkpoint_interval=args.save_freq if args.save_freq > 0 else None,
     )
-    print(json.dumps({"checkpoint": str(checkpoint), "steps": model.num_timesteps, "features_dim": model.features_dim}))
+    print(json.dumps({"checkpoint": str(checkpoint), "method": method, "steps": model.num_timesteps,
+                      "features_dim": model.features_dim}))
     return checkpoint
 
 
