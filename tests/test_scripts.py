@@ -81,7 +81,8 @@ def test_cli_pretrain_another_method(tmp_path, capsys, method):
     assert cli_main([*args, "--steps", "3"]) == 0
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert line["method"] == method and line["steps"] == 3 and line["features_dim"] == 8
-    assert load_pretrainer(ckpt, device="cpu").METHOD == method
+    loaded = load_pretrainer(ckpt, device="cpu")
+    assert type(loaded).METHOD == method  # noqa: SIM300
     assert cli_main([*args, "--steps", "5"]) == 0  # resumes its own checkpoint
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 5
     # resuming another method's checkpoint is an error that names both

@@ -126,7 +126,8 @@ def test_pretrain_another_method_then_iql_regularised_on_it(zoo):
                       hidden_dims=[16, 16], batch_size=32)
     main(["pretrain", "--env", SWEEP, "-conf", conf, "-f", str(zoo["logs"]), "--verbose", "0"])
     ckpt = zoo["logs"] / "vip" / f"{SWEEP}_1" / "vip.pt"
-    assert load_pretrainer(ckpt, device="cpu").METHOD == "vip"
+    loaded = load_pretrainer(ckpt, device="cpu")
+    assert loaded.METHOD == "vip"
     iql_conf = write_conf(zoo["root"] / "iql_vip.yml", SWEEP,
                           **iql_section(checkpoint=str(ckpt), representation_mode="regularised", alpha=1.0))
     main(["train", "--algo", "iql", "--env", SWEEP, "-conf", iql_conf, "-n", "4", "-f", str(zoo["root"] / "logs_vip"),
