@@ -832,3 +832,14 @@ def test_passive_dataset_must_be_passive(algo, datasets, checkpoints):
     other = PassiveDataset.from_arrays(np.zeros((40, 7), np.float32), np.arange(40) % 20 == 19)
     with pytest.raises(ValueError, match="observation space mismatch"):
         model.set_passive_dataset(other, representation_alpha=10.0)
+
+
+def test_cqlqrdqn_uses_fused_adam_with_qrdqns_eps_unless_told_otherwise():
+    env = gym.make("CartPole-v1")
+    model = CQLQRDQN("MlpPolicy", env, batch_size=64)
+    opt = model.policy.optimizer
+    assert isinstance(opt, th.optim.Adam) and opt.defaults["fused"] and opt.defaults["eps"] == 0.01 / 64
+    mine = CQLQRDQN("MlpPolicy", env, policy_kwargs={"optimizer_class": th.optim.SGD, "optimizer_kwargs": {"momentum": 0.5}})
+    assert isinstance(mine.policy.optimizer, th.optim.SGD) and mine.policy.optimizer.defaults["momentum"] == 0.5
+    unfused = CQLQRDQN("MlpPolicy", env, policy_kwargs={"optimizer_kwargs": {"fused": False}})
+    assert not unfused.policy.optimizer.defaults["fused"]

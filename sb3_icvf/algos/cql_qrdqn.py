@@ -17,6 +17,16 @@ from stable_baselines3.common.utils import polyak_update
 from sb3_icvf.algos.offline import OfflineAlgorithmMixin
 
 
+def fused_adam_kwargs(policy_kwargs: dict[str, Any] | None, batch_size: int) -> dict[str, Any]:
+    """``policy_kwargs`` with QRDQN's own default optimiser (Adam, eps = 0.01 / batch_size) made fused when the
+    caller chose no optimiser: one kernel per step instead of one per tensor and operation."""
+    out = dict(policy_kwargs or {})
+    if "optimizer_class" not in out:  # QRDQN would set Adam with eps 0.01 / batch_size, overwriting our kwargs
+        out["optimizer_class"] = th.optim.Adam
+        out["optimizer_kwargs"] = {"eps": 0.01 / batch_size, "fused": True, **(out.get("optimizer_kwargs") or {})}
+    return out
+
+
 class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
     """Offline QR-DQN with the CQL regulariser.
 
@@ -61,6 +71,7 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
         self.cql_alpha = cql_alpha
         self.eval_epsilon = eval_epsilon
         self.representation_alpha = representation_alpha
+        kwargs["policy_kwargs"] = fused_adam_kwargs(kwargs.get("policy_kwargs"), batch_size)
         super().__init__(
             policy,
             env,
