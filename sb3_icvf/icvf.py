@@ -24,7 +24,7 @@ from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.data.sharding import ShardedGoalSampler, ShardPlan
 from sb3_icvf.nets import ENCODERS, VARIANTS, build_encoder, build_value_network
 from sb3_icvf.nets.icvf_heads import MonolithicICVF, MultilinearICVF
-from sb3_icvf.pretrainer import Pretrainer
+from sb3_icvf.pretrainer import Pretrainer, batch_to_device, check_mixed_precision
 
 METHOD = "icvf"
 _SHARED_STREAM = 2**63  # third seed word of the stream all ranks share (ranks are smaller)
@@ -57,8 +57,11 @@ class ICVFConfig:
     # image augmentation of training batches (keys of data.augment.ImageAugmentation: pad, contrast,
     # brightness, pad_mode); {} = none. Applied in train_step only, to s, s+, s_z and s' independently.
     augmentation: dict = field(default_factory=dict)
+    # "bf16": the loss's forward under torch.autocast(bfloat16) (GPU tensor cores; runs on CPU too); "no": float32
+    mixed_precision: str = "no"
 
     def __post_init__(self) -> None:
+        check_mixed_precision(self.mixed_precision)
         for f in dataclasses.fields(self):  # YAML reads 1e-3 as a string: coerce numbers, name bad ones
             value = getattr(self, f.name)
             if f.type in ("float", "int") and not isinstance(value, bool):
@@ -292,9 +295,9 @@ class ICVF(Pretrainer):
         if random_rows is not None:
             obs = self._gather_sharded(idx, random_rows)
         else:
-            obs = th.as_tensor(self._require_dataset().get(idx), device=self.device)
+            obs = batch_to_device(self._require_dataset().get(idx), self.device)
         obs = preprocess_obs(obs, self.observation_space)
-        return obs, th.as_tensor(rewards, device=self.device)
+        return obs, batch_to_device(rewards, self.device)
 
     def loss(self, batch: tuple[th.Tensor, th.Tensor], network: Any = None) -> tuple[th.Tensor, dict[str, th.Tensor]]:
         """:func:`icvf_loss` on a batch ``([s; s+; s_z; s'], rewards)`` (``network``: the online one by default)."""
@@ -310,7 +313,8 @@ class ICVF(Pretrainer):
         with distributed.collective_errors(self.num_timesteps, self.dist):
             obs, rewards = self.sample_batch()
             obs = self.augment_batch(obs, self.num_timesteps)
-            loss, info = self.loss((obs, rewards), self._online_values())
+            with self.autocast():
+                loss, info = self.loss((obs, rewards), self._online_values())
             self.optimizer.zero_grad(set_to_none=True)
             weight = self.sharded_sampler.plan.loss_weight(self.dist.rank) if self.sharding else 1.0
             (loss * weight if weight != 1.0 else loss).backward()  # DDP all-reduces (averages) here

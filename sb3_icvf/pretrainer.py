@@ -50,6 +50,25 @@ from sb3_icvf.data.passive import PassiveDataset
 Batch = tuple[th.Tensor, th.Tensor]
 
 
+MIXED_PRECISION = ("no", "bf16")
+
+
+def check_mixed_precision(value: Any) -> None:
+    """A ValueError unless ``value`` is one of :data:`MIXED_PRECISION`."""
+    if value not in MIXED_PRECISION:
+        raise ValueError(f"unknown mixed_precision {value!r}; valid: {', '.join(MIXED_PRECISION)}")
+
+
+def batch_to_device(array: np.ndarray, device: th.device) -> th.Tensor:
+    """A sampled batch as a tensor on ``device``, in its own dtype (uint8 frames stay uint8: 4x fewer bytes to
+    move, normalised on the device). On CUDA the host copy is pinned (PyTorch's caching host allocator, which
+    tracks the copy's stream, so a buffer is never reused while in flight) and copied without blocking."""
+    tensor = th.from_numpy(np.ascontiguousarray(array))
+    if device.type == "cuda":
+        return tensor.pin_memory().to(device, non_blocking=True)
+    return tensor.to(device)
+
+
 def coerce_config_numbers(config: Any) -> None:
     """Turn numeric strings (YAML reads ``1e-3`` as one) into a dataclass's float/int fields, naming bad ones."""
     for f in dataclasses.fields(config):
@@ -263,8 +282,8 @@ class Pretrainer:
     def sample_batch(self, step: int | None = None) -> Batch:
         """One training batch of step ``step`` (default: the current one), preprocessed, not augmented."""
         idx, floats, _ = self._step_chunk(self.num_timesteps if step is None else step)
-        obs = th.as_tensor(self._require_dataset().get(idx), device=self.device)
-        return preprocess_obs(obs, self.observation_space), th.as_tensor(floats, device=self.device)
+        obs = batch_to_device(self._require_dataset().get(idx), self.device)
+        return preprocess_obs(obs, self.observation_space), batch_to_device(floats, self.device)
 
     def _generator(self, step: int, *words: int) -> th.Generator:
         """A torch generator on the device seeded by ``(seed, step, *words)`` (and the rank)."""
@@ -297,6 +316,12 @@ class Pretrainer:
             self.network.phi = phi
         self._online_params = list(self.network.parameters())
 
+    def autocast(self) -> Any:
+        """The loss's precision context: bfloat16 autocast with ``config.mixed_precision="bf16"`` (weights,
+        gradients and Adam stay float32), else a no-op."""
+        enabled = getattr(self.config, "mixed_precision", "no") == "bf16"
+        return th.autocast(device_type=self.device.type, dtype=th.bfloat16, enabled=enabled)
+
     def train_step(self) -> dict[str, th.Tensor]:
         """One gradient step on a fresh (augmented, if configured) batch, then the target update and Adam.
 
@@ -307,7 +332,8 @@ class Pretrainer:
                 self._sync_start()
             obs, floats = self.sample_batch()
             obs = self.augment_batch(obs, self.num_timesteps)
-            loss, info = self.loss((obs, floats))
+            with self.autocast():
+                loss, info = self.loss((obs, floats))
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if self.dist.enabled:

@@ -431,3 +431,28 @@ def test_needs_dataset_or_space() -> None:
         ICVF(None, SMALL)
     with pytest.raises(TypeError, match="dataset must be a PassiveDataset"):
         ICVF(np.zeros((10, 3)), SMALL)
+
+
+def test_mixed_precision_bf16_trains_saves_and_rejects_unknown(tmp_path):
+    import torch as th
+
+    from sb3_icvf.pretrainer import batch_to_device
+
+    rng = np.random.default_rng(0)
+    ds = PassiveDataset.from_arrays(rng.standard_normal((300, 4)).astype(np.float32), np.r_[np.zeros(299, bool), True])
+    runs = {}
+    for mode in ("no", "bf16"):
+        model = ICVF(ds, hidden_dims=(16, 16), batch_size=16, ensemble_size=1, mixed_precision=mode, device="cpu")
+        model.fit(15, log_interval=0)
+        runs[mode] = model
+    assert np.isfinite(runs["bf16"].loss_history).all()
+    # one start and the same batches: bfloat16 matmuls change the losses only by rounding
+    np.testing.assert_allclose(runs["bf16"].loss_history, runs["no"].loss_history, rtol=0.05)
+    assert next(runs["bf16"].network.parameters()).dtype == th.float32  # weights and Adam stay float32
+    runs["bf16"].save(tmp_path / "m.pt")
+    assert ICVF.load(tmp_path / "m.pt", device="cpu").config.mixed_precision == "bf16"
+    with pytest.raises(ValueError, match="unknown mixed_precision 'fp16'; valid: no, bf16"):
+        ICVF(ds, mixed_precision="fp16", device="cpu")
+    frames = rng.integers(0, 256, (3, 2, 2), dtype=np.uint8)
+    moved = batch_to_device(frames, th.device("cpu"))
+    assert moved.dtype == th.uint8 and np.array_equal(moved.numpy(), frames)  # frames travel as uint8

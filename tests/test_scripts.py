@@ -48,6 +48,17 @@ def test_bench_smoke(tmp_path):
         assert data[f"{method}_state_steps_per_s"] > 0 and data[f"{method}_image_steps_per_s"] > 0
 
 
+def test_bench_mixed_precision_check_on_cpu(tmp_path):
+    from scripts.bench_pretrain import main
+
+    res = main(["--smoke", "--methods", "", "--device", "cpu", "--mixed-precision-check", "state"])
+    assert res["device"] == "cpu" and "state_gpu_peak_mib" not in res  # GPU figures only on a GPU
+    for key in ("fp32_steps_per_s", "bf16_steps_per_s", "fp32_final_loss", "bf16_final_loss"):
+        assert res[f"state_{key}"] > 0
+    assert res["state_bf16_loss_rel_diff"] < 0.1  # bf16 autocast trains the same loss
+    assert "image_bf16_final_loss" not in res
+
+
 def _npz(tmp_path):
     rng = np.random.default_rng(0)
     obs = rng.standard_normal((600, 5)).astype(np.float32)

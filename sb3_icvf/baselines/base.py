@@ -22,7 +22,7 @@ from sb3_icvf.data.augment import ImageAugmentation
 from sb3_icvf.icvf import PRESETS as ICVF_PRESETS
 from sb3_icvf.nets import ENCODERS, build_encoder
 from sb3_icvf.nets.ensemble import EnsembleMLP
-from sb3_icvf.pretrainer import Pretrainer, coerce_config_numbers
+from sb3_icvf.pretrainer import Pretrainer, check_mixed_precision, coerce_config_numbers
 
 
 @dataclass
@@ -41,8 +41,10 @@ class BaselineConfig:
     seed: int = 0
     # image augmentation of training batches (keys of data.augment.ImageAugmentation), as the ICVF's; {} = none
     augmentation: dict = field(default_factory=dict)
+    mixed_precision: str = "no"  # "bf16": the loss's forward under torch.autocast(bfloat16), as the ICVF's
 
     def __post_init__(self) -> None:
+        check_mixed_precision(self.mixed_precision)
         coerce_config_numbers(self)
         self.hidden_dims = tuple(int(h) for h in self.hidden_dims)
         self.encoder_kwargs = dict(self.encoder_kwargs)
