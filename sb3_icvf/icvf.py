@@ -313,15 +313,21 @@ class ICVF(Pretrainer):
         with distributed.collective_errors(self.num_timesteps, self.dist):
             obs, rewards = self.sample_batch()
             obs = self.augment_batch(obs, self.num_timesteps)
-            with self.autocast():
-                loss, info = self.loss((obs, rewards), self._online_values())
             self.optimizer.zero_grad(set_to_none=True)
-            weight = self.sharded_sampler.plan.loss_weight(self.dist.rank) if self.sharding else 1.0
-            (loss * weight if weight != 1.0 else loss).backward()  # DDP all-reduces (averages) here
+            loss, info = self.loss_backward((obs, rewards))  # under DDP, backward all-reduces (averages)
         self.update_target()
         self.optimizer.step()
-        info["loss"] = loss.detach()
+        info["loss"] = info.pop("unweighted_loss")
         return info
+
+    def update_loss(self, batch: tuple[th.Tensor, th.Tensor]) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        """The loss through the online values (DDP's wrapper under torchrun), weighted by the rank's share of
+        transitions when sharded (``info["unweighted_loss"]`` keeps the loss itself, which the logs report)."""
+        with self.autocast():
+            loss, info = self.loss(batch, self._online_values())
+        weight = self.sharded_sampler.plan.loss_weight(self.dist.rank) if self.sharding else 1.0
+        info["unweighted_loss"] = loss.detach()
+        return (loss * weight if weight != 1.0 else loss), info
 
     def _online_values(self) -> MultilinearICVF | MonolithicICVF | distributed.DDPValues:
         """The online network, or in a distributed run its DDP wrapper (built once: it broadcasts rank 0's weights)."""

@@ -136,6 +136,7 @@ class Pretrainer:
         device: th.device | str = "auto",
         verbose: int = 0,
         log_dir: str | os.PathLike | None = None,
+        compile: bool = False,
         **kwargs: Any,
     ) -> None:
         self.config = self.resolve_config(config, preset, **kwargs)
@@ -181,6 +182,10 @@ class Pretrainer:
                     )
                 self.augmentation = augmentation
         self.set_logger(self._make_logger(log_dir))
+        self.compile = bool(compile)
+        if self.compile and self.dist.enabled:
+            raise ValueError(f"{name}(compile=True) runs in one process; under torchrun leave compile off")
+        self._compiled: Any = None
 
     @classmethod
     def resolve_config(cls, config: Any = None, preset: str | None = None, **kwargs: Any) -> Any:
@@ -322,6 +327,26 @@ class Pretrainer:
         enabled = getattr(self.config, "mixed_precision", "no") == "bf16"
         return th.autocast(device_type=self.device.type, dtype=th.bfloat16, enabled=enabled)
 
+    def update_loss(self, batch: Batch) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        """The loss one update backpropagates, under :meth:`autocast` (the ICVF's weighs a shard's share)."""
+        with self.autocast():
+            return self.loss(batch)
+
+    def _loss_backward(self, obs: th.Tensor, floats: th.Tensor) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        loss, info = self.update_loss((obs, floats))
+        loss.backward()
+        return loss, info
+
+    def loss_backward(self, batch: Batch) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        """Forward and backward of one update; with ``compile=True`` as one ``torch.compile`` graph (compiled
+        once per shape on the first call, ``dynamic=False``; CUDA graphs via ``mode="reduce-overhead"`` on GPU)."""
+        if not self.compile:
+            return self._loss_backward(*batch)
+        if self._compiled is None:
+            mode = "reduce-overhead" if self.device.type == "cuda" else None
+            self._compiled = th.compile(self._loss_backward, dynamic=False, mode=mode)
+        return self._compiled(*batch)
+
     def train_step(self) -> dict[str, th.Tensor]:
         """One gradient step on a fresh (augmented, if configured) batch, then the target update and Adam.
 
@@ -332,10 +357,8 @@ class Pretrainer:
                 self._sync_start()
             obs, floats = self.sample_batch()
             obs = self.augment_batch(obs, self.num_timesteps)
-            with self.autocast():
-                loss, info = self.loss((obs, floats))
             self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
+            loss, info = self.loss_backward((obs, floats))
             if self.dist.enabled:
                 self._average_gradients()
         self.update_target()

@@ -8,6 +8,7 @@ configs (the higher is used), at the bench's thread count.
     python scripts/bench_pretrain.py --smoke            # a few steps, for tests
     python scripts/bench_pretrain.py --methods vip,cpc  # only these comparison methods (--methods "" for none)
     python scripts/bench_pretrain.py --device cuda --mixed-precision-check   # the GPU path
+    python scripts/bench_pretrain.py --compile state    # torch.compile of the update against eager
 
 ``--device cuda`` also reports the GPU-memory high-water mark of each config (``{config}_gpu_peak_mib``) and
 the share of a step's wall time the GPU is busy with kernels (``{config}_gpu_busy_fraction``, from the
@@ -170,6 +171,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--mixed-precision-check", nargs="*", default=None, choices=["state", "image"],
                         help="also train float32 and bf16-autocast copies of these configs (none named: both) "
                              "and report steps/s and losses")
+    parser.add_argument("--compile", nargs="*", default=None, choices=["state", "image"],
+                        help="also time compile=True copies of these configs (none named: both): compile seconds "
+                             "(the first step) and steps/s")
     parser.add_argument("--methods", default=",".join(BASELINES),
                         help=f"comma-separated comparison methods to time too (default: all of {BASELINES})")
     args = parser.parse_args(argv)
@@ -220,6 +224,17 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             n = (4 if args.smoke else 40) if name == "state" else (2 if args.smoke else max(4, i_steps))
             for key, value in mixed_precision_check(make, n, device).items():
                 res[f"{name}_{key}"] = value
+    if args.compile is not None:
+        for name in args.compile or list(builders):
+            model = builders[name](compile=True)
+            _sync(device)
+            t = time.perf_counter()
+            model.train_step()  # compiles
+            _sync(device)
+            res[f"{name}_compile_seconds"] = time.perf_counter() - t
+            n = s_steps if name == "state" else i_steps
+            res[f"{name}_compiled_steps_per_s"] = time_steps(model, n, 1, device=device)
+            res[f"{name}_eager_steps_per_s_after"] = time_steps(models[name], n, 1, device=device)
     if args.breakdown:
         for name, model in models.items():
             res[f"{name}_gemm_time_fraction"] = gemm_fraction(model, 1 if args.smoke or name == "image" else 5)
@@ -240,6 +255,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             print(f"{name}: float32 {res[f'{name}_fp32_steps_per_s']:.2f} steps/s, loss {res[f'{name}_fp32_final_loss']:.4f}; "
                   f"bf16 {res[f'{name}_bf16_steps_per_s']:.2f} steps/s, loss {res[f'{name}_bf16_final_loss']:.4f} "
                   f"(relative difference {res[f'{name}_bf16_loss_rel_diff']:.3f})")
+        if f"{name}_compile_seconds" in res:
+            print(f"{name}: compile=True {res[f'{name}_compiled_steps_per_s']:.2f} steps/s after "
+                  f"{res[f'{name}_compile_seconds']:.0f} s of compiling; eager {res[f'{name}_eager_steps_per_s_after']:.2f}")
         if f"{name}_gemm_time_fraction" in res:
             print(f"{name}: {res[f'{name}_gemm_time_fraction']:.0%} of step time in matmul/conv kernels")
     if args.json:

@@ -456,3 +456,18 @@ def test_mixed_precision_bf16_trains_saves_and_rejects_unknown(tmp_path):
     frames = rng.integers(0, 256, (3, 2, 2), dtype=np.uint8)
     moved = batch_to_device(frames, th.device("cpu"))
     assert moved.dtype == th.uint8 and np.array_equal(moved.numpy(), frames)  # frames travel as uint8
+
+
+def test_compile_opt_in_matches_eager():
+    """compile=True runs the update's forward and backward as one torch.compile graph, with the eager results."""
+    rng = np.random.default_rng(1)
+    ds = PassiveDataset.from_arrays(rng.standard_normal((200, 3)).astype(np.float32), np.r_[np.zeros(199, bool), True])
+    runs = {}
+    for flag in (False, True):
+        model = ICVF(ds, hidden_dims=(8,), batch_size=8, ensemble_size=1, device="cpu", seed=3, compile=flag)
+        model.fit(3, log_interval=0)
+        runs[flag] = model
+    assert runs[True]._compiled is not None and runs[False]._compiled is None
+    np.testing.assert_allclose(runs[True].loss_history, runs[False].loss_history, rtol=1e-4, atol=1e-6)
+    for a, b in zip(runs[True].network.parameters(), runs[False].network.parameters(), strict=True):
+        np.testing.assert_allclose(a.detach().numpy(), b.detach().numpy(), rtol=1e-4, atol=1e-6)
