@@ -59,6 +59,16 @@ def check_mixed_precision(value: Any) -> None:
         raise ValueError(f"unknown mixed_precision {value!r}; valid: {', '.join(MIXED_PRECISION)}")
 
 
+def find_cxx_compiler() -> str | None:
+    """The C++ compiler torch.compile's CPU backend would call ($CXX, else g++, c++ or clang++ on PATH), or None."""
+    import shutil
+
+    for name in (os.environ.get("CXX"), "g++", "c++", "clang++"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
 def batch_to_device(array: np.ndarray, device: th.device) -> th.Tensor:
     """A sampled batch as a tensor on ``device``, in its own dtype (uint8 frames stay uint8: 4x fewer bytes to
     move, normalised on the device). On CUDA the host copy is pinned (PyTorch's caching host allocator, which
@@ -156,6 +166,9 @@ class Pretrainer:
             raise ValueError(
                 f"{name} trains in one process; distributed (torchrun) pre-training is implemented for the ICVF only"
             )
+        if str(device).startswith("cuda") and not th.cuda.is_available():
+            raise ValueError(f"{name}(device={str(device)!r}): no CUDA GPU is visible to torch here; use device='cpu' "
+                             "(or 'auto', which picks CUDA only when present)")
         self.device = distributed.resolve_device(get_device(device), self.dist)
         self.verbose = verbose if self.dist.is_main else 0
         self.num_timesteps = 0
@@ -185,6 +198,12 @@ class Pretrainer:
         self.compile = bool(compile)
         if self.compile and self.dist.enabled:
             raise ValueError(f"{name}(compile=True) runs in one process; under torchrun leave compile off")
+        if self.compile and self.device.type == "cpu" and find_cxx_compiler() is None:
+            raise ValueError(
+                f"{name}(compile=True) on CPU needs a C++ compiler for torch.compile's Inductor backend and none "
+                "was found ($CXX, g++, c++, clang++ on PATH): install one, or leave compile off (eager is as fast "
+                "on CPU, see bench_pretrain --compile)"
+            )
         self._compiled: Any = None
 
     @classmethod

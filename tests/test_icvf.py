@@ -471,3 +471,18 @@ def test_compile_opt_in_matches_eager():
     np.testing.assert_allclose(runs[True].loss_history, runs[False].loss_history, rtol=1e-4, atol=1e-6)
     for a, b in zip(runs[True].network.parameters(), runs[False].network.parameters(), strict=True):
         np.testing.assert_allclose(a.detach().numpy(), b.detach().numpy(), rtol=1e-4, atol=1e-6)
+
+
+def test_compile_without_a_compiler_and_cuda_without_a_gpu_are_clear_errors(monkeypatch):
+    import torch as th
+
+    from sb3_icvf import pretrainer
+
+    ds = PassiveDataset.from_arrays(np.zeros((20, 3), np.float32), np.r_[np.zeros(19, bool), True])
+    monkeypatch.setattr(pretrainer, "find_cxx_compiler", lambda: None)
+    with pytest.raises(ValueError, match=r"compile=True\) on CPU needs a C\+\+ compiler"):
+        ICVF(ds, hidden_dims=(4,), device="cpu", compile=True)
+    ICVF(ds, hidden_dims=(4,), device="cpu")  # without compile nothing is needed
+    if not th.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA GPU is visible"):
+            ICVF(ds, hidden_dims=(4,), device="cuda")

@@ -128,3 +128,15 @@ def test_cli_missing_dataset(tmp_path, capsys):
     code = cli_main(["pretrain", "--data", str(tmp_path / "nope.npz"), "--out", str(tmp_path / "x.pt"), "--steps", "5"])
     assert code == 2
     assert "nope.npz" in capsys.readouterr().err
+
+
+def test_bench_cuda_without_a_gpu_is_a_clear_error(capsys):
+    import torch as th
+
+    from scripts.bench_pretrain import main
+
+    if th.cuda.is_available():
+        pytest.skip("a GPU is present")
+    with pytest.raises(SystemExit):
+        main(["--smoke", "--device", "cuda", "--methods", ""])
+    assert "no CUDA device is visible" in capsys.readouterr().err
