@@ -41,6 +41,10 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
     rows = read_metrics(out / "metrics.csv")
     assert {r["arm"] for r in rows} == set(cfg.arms)
     assert sorted({int(r["step"]) for r in rows}) == [20, 40]  # learning curves: every eval_interval
+    for r in rows:  # how far from the goal the episodes end and get, in cells of the shortest path
+        assert 0.0 <= float(r["min_goal_cells"]) <= float(r["final_goal_cells"]) or float(r["success"]) > 0
+    assert "antmaze-umaze-diverse/none/final_goal_cells" in json.loads((out / "summary.json").read_text())
+    assert "Cells of the shortest path" in result["table"]
     # a second run reuses every cached stage and unit (same keys) and gives the same table
     again = mx.run_maze(cfg, out, log=lambda _: None)
     assert again["table"] == result["table"]
@@ -155,3 +159,17 @@ def test_comparison_methods_are_arms(tmp_path: Path) -> None:
         kw = mx.policy_kwargs_for(cfg, "antmaze-umaze-diverse", arm, 0)
         assert kw["features_extractor_kwargs"]["spec"]["method"] == arm
     assert mx.arm_setting(cfg.downstream, "icvf")["alpha"] == 100.0
+
+
+def test_goal_cells_away_counts_cells_of_the_shortest_path() -> None:
+    from envs.maze import maze_grid
+
+    grid = maze_grid("UMaze", "point")
+    goal = mx.GOAL_CELLS["UMaze"]
+    at_goal = grid.cell_to_xy(goal)
+    start = grid.cell_to_xy(mx.START_CELL)
+    d = mx.goal_cells_away(grid, goal, np.stack([at_goal, start]))
+    assert d[0] == 0 and d[1] == grid.distances_from(goal)[mx.START_CELL]
+    assert d[1] > 2  # UMaze's path bends around the wall, longer than the straight line
+    wall = grid.cell_to_xy((0, 0))  # a wall cell counts as its nearest free cell
+    assert np.isfinite(mx.goal_cells_away(grid, goal, wall[None])).all()

@@ -407,27 +407,55 @@ def make_eval_env(cfg: MazeConfig, task: MazeTask) -> Any:
                          max_episode_steps=EPISODE_STEPS[task.body][task.maze])
 
 
+def goal_cells_away(grid: Any, goal: tuple[int, int], xy: np.ndarray) -> np.ndarray:
+    """Path length in cells (BFS through free cells) from each position's cell to the goal cell; a position
+    whose cell is a wall or off the map (the body's edge against a wall) counts as its nearest free cell's."""
+    dist = grid.distances_from(goal).astype(np.float64)
+    dist[dist < 0] = np.inf
+    cells = grid.xy_to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+    rows = np.clip(cells[:, 0], 0, dist.shape[0] - 1)
+    cols = np.clip(cells[:, 1], 0, dist.shape[1] - 1)
+    out = dist[rows, cols]
+    bad = ~np.isfinite(out)
+    if bad.any():  # the nearest free cell of each stray position
+        free = np.argwhere(np.isfinite(dist))
+        near = np.abs(free[None, :, :] - np.stack([rows[bad], cols[bad]], 1)[:, None, :]).sum(-1).argmin(1)
+        out[bad] = dist[free[near, 0], free[near, 1]]
+    return out
+
+
 def evaluate(model: Any, cfg: MazeConfig, name: str, episodes: int | None = None) -> dict[str, float]:
-    """Success rate (and mean steps to the goal) over the evaluation episodes, stepped in lockstep."""
+    """Success rate, mean steps, and how far (in cells of the maze's shortest path) the episodes end from the
+    goal and get closest to it, over the evaluation episodes stepped in lockstep. The distances grade
+    policies that do not reach the goal yet, where success is 0 for every arm."""
     task = TASKS[name]
     n = int(episodes or cfg.downstream.eval_episodes)
-    options = {"reset_cell": np.array(start_cell(cfg, task.maze)), "goal_cell": np.array(goal_cell(cfg, task.maze))}
+    goal = goal_cell(cfg, task.maze)
+    grid = grid_of(task)
+    options = {"reset_cell": np.array(start_cell(cfg, task.maze)), "goal_cell": np.array(goal)}
     envs_ = [make_eval_env(cfg, task) for _ in range(n)]
     obs = np.stack([e.reset(seed=cfg.downstream.eval_seed + i, options=options)[0] for i, e in enumerate(envs_)])
     success = np.zeros(n, dtype=bool)
     length = np.zeros(n)
     alive = np.ones(n, dtype=bool)
+    closest = goal_cells_away(grid, goal, obs[:, :2])
+    final = closest.copy()
     while alive.any():
         actions, _ = model.predict(obs, deterministic=True)
-        for i in np.flatnonzero(alive):
+        stepped = np.flatnonzero(alive)
+        for i in stepped:
             o, _, term, trunc, info = envs_[i].step(actions[i])
             obs[i] = o
             length[i] += 1
             success[i] |= bool(info.get("success", term))
             alive[i] = not (term or trunc)
+        away = np.where(success[stepped], 0.0, goal_cells_away(grid, goal, obs[stepped, :2]))
+        final[stepped] = away
+        closest[stepped] = np.minimum(closest[stepped], away)
     for e in envs_:
         e.close()
-    return {"success": float(success.mean()), "episode_steps": float(length.mean())}
+    return {"success": float(success.mean()), "episode_steps": float(length.mean()),
+            "final_goal_cells": float(final.mean()), "min_goal_cells": float(closest.mean())}
 
 
 def unit_path(out: Path, name: str, arm: str, seed: int) -> Path:
@@ -528,12 +556,29 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
             summary[f"{name}/{arm}/curve_mean"] = float(np.mean(aucs))
             summary[f"{name}/{arm}/curve_std"] = float(np.std(aucs))
             curve_cells.append(f"{np.mean(aucs):.2f} +- {np.std(aucs):.2f}")
+            for key in ("final_goal_cells", "min_goal_cells"):  # runs from before these metrics lack them
+                vals = [r["rows"][-1][key] for r in units if key in r["rows"][-1]]
+                if len(vals) == len(units):
+                    summary[f"{name}/{arm}/{key}"] = float(np.mean(vals))
+                    summary[f"{name}/{arm}/{key}_std"] = float(np.std(vals))
         lines.append(f"| {arm} | " + " | ".join(cells) + " | " + " | ".join(curve_cells) + " |")
     note = (f"\nFinal success rate (mean +- std over seeds {cfg.seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
             f"episodes from cell {list(cfg.downstream.start_cell)}; pre-training {cfg.pretrain.steps} steps, "
             f"IQL {cfg.downstream.steps} steps on {cfg.downstream.transitions} labelled transitions "
             f"(oracle: all {cfg.data.transitions}).\n")
-    return summary, "\n".join(lines) + "\n" + note
+    dist_lines = []
+    if any(f"{n}/{a}/final_goal_cells" in summary for n in cfg.datasets for a in cfg.arms):
+        dist_lines = ["", "Cells of the shortest path between the goal and where the final evaluation's episodes end "
+                      "(closest approach in brackets); 0 at the goal:", "",
+                      "| arm | " + " | ".join(cfg.datasets) + " |", "|---" * (len(cfg.datasets) + 1) + "|"]
+        for arm in cfg.arms:
+            cells = []
+            for n in cfg.datasets:
+                k = f"{n}/{arm}/final_goal_cells"
+                cells.append(f"{summary[k]:.1f} +- {summary[k + '_std']:.1f} ({summary[f'{n}/{arm}/min_goal_cells']:.1f})"
+                             if k in summary else "-")
+            dist_lines.append(f"| {arm} | " + " | ".join(cells) + " |")
+    return summary, "\n".join(lines) + "\n" + note + "\n".join(dist_lines) + ("\n" if dist_lines else "")
 
 
 def finished_units(cfg: MazeConfig, out: Path) -> list[dict[str, Any]]:
