@@ -334,6 +334,36 @@ def test_views_differ_and_follow_the_robot():
     assert not np.array_equal(a0, a1)
 
 
+@pytest.mark.parametrize("view", ["allo", "ego"])
+def test_batched_drawing_equals_drawing_each_part_on_its_own(view):
+    """The renderer's block-matrix transform and reused buffers draw exactly what one part at a time does."""
+    import cv2
+
+    from envs.sweep import render as R
+
+    env = SweepToTopEnv("Gripper", "Pixels", render_size=384)
+    env.reset(seed=1)
+    for _ in range(5):
+        env.step([0.8, 0.5, 1.0])
+    scene = env.world.scene()
+    h = w = 384
+    cam = R._allo_camera(scene.arena_size, h, w) if view == "allo" else R._ego_camera(
+        scene.arena_size, scene.camera, h, w)
+    expected = R._blank(h, w).copy()
+    for layer in (scene.background, scene.foreground):
+        for part, (x, y, a) in zip(layer.geometry.parts, layer.poses, strict=True):
+            c, s = np.cos(a), np.sin(a)
+            world = part.vertices @ np.array([[c, s], [-s, c]]) + (x, y)
+            pts = np.rint(world @ cam[:, :2].T + cam[:, 2]).astype(np.int32)
+            cv2.fillPoly(expected, [pts], part.fill)
+            if part.outline is not None:
+                for shift in [(0, 0), (1, 0), (0, 1)]:  # 2 px at the native size
+                    cv2.polylines(expected, [pts + shift], True, part.outline, 1)
+    got = R.render_scene(scene, 384, view)
+    # Equal but for the pixels where a float rounding of a vertex differs (a vertex exactly on .5).
+    assert (got != expected).any(axis=-1).mean() < 1e-3
+
+
 # -- bad input -------------------------------------------------------------------------------------------
 
 

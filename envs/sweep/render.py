@@ -55,9 +55,10 @@ class Geometry:
     @functools.cached_property
     def stacked(
         self,
-    ) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, int, bool, style.RGB, style.RGB | None], ...]]:
-        """All vertices as (V, 1, 3) rows [x, y, 1]; each vertex's part index (V,); per part (start, end,
-        convex, fill, outline)."""
+    ) -> tuple[np.ndarray, tuple[tuple[int, int, bool, style.RGB, style.RGB | None], ...]]:
+        """All vertices as one (V, 3P) block row matrix (vertex v of part p holds [x, y, 1] in columns
+        3p..3p+2, zeros elsewhere), so one GEMM transforms every vertex by its own part's pose; per part
+        (start, end, convex, fill, outline)."""
         counts = [len(p.vertices) for p in self.parts]
         ends = np.cumsum(counts, dtype=np.int64).tolist()
         convex = [bool(cv2.isContourConvex(p.vertices.astype(np.float32))) for p in self.parts]
@@ -65,8 +66,14 @@ class Geometry:
         outlines = [p.outline for p in self.parts]
         spans = tuple(zip([0, *ends[:-1]], ends, convex, fills, outlines, strict=True))
         verts = np.concatenate([p.vertices for p in self.parts]) if self.parts else np.zeros((0, 2))
-        homogeneous = np.concatenate([verts, np.ones((len(verts), 1))], axis=1)[:, None, :]  # (V, 1, 3)
-        return homogeneous, np.repeat(np.arange(len(counts)), counts), spans
+        owner = np.repeat(np.arange(len(counts)), counts)
+        blocks = np.zeros((len(verts), 3 * len(counts)))
+        rows = np.arange(len(verts))
+        blocks[rows, 3 * owner] = verts[:, 0] if len(verts) else 0.0
+        blocks[rows, 3 * owner + 1] = verts[:, 1] if len(verts) else 0.0
+        blocks[rows, 3 * owner + 2] = 1.0
+        blocks.setflags(write=False)
+        return blocks, spans
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,38 +175,52 @@ def _allo_mixer(arena_size: float, h: int, w: int) -> np.ndarray:
 
 def _draw(img: np.ndarray, layer: Layer, mix: np.ndarray, thickness: int) -> None:
     """Rasterise `layer` in order onto `img` (in place); `mix` is the camera as from `_mixer`."""
-    _draw_parts(img, layer.geometry, layer.poses, mix, thickness)
+    _PartDrawer(layer.geometry, len(layer.geometry.parts), thickness).draw(img, mix, layer.poses)
 
 
-def _draw_parts(img: np.ndarray, geometry: Geometry, poses: np.ndarray, mix: np.ndarray, thickness: int) -> None:
-    """Rasterise `geometry` with one (x, y, angle) per part onto `img` (in place).
+class _PartDrawer:
+    """Rasterises one geometry, frame after frame, with its work buffers and per-part point views made once.
 
-    All vertices are transformed in one batch: per part [cos, sin, x, y, 1] -> its 2 x 3 pixel transform
-    (pose, then camera) by one matmul, then each vertex [x, y, 1] by its part's transform (one batched matmul).
+    All vertices are transformed in two small GEMMs: per part [cos, sin, x, y, 1] -> its 2 x 3 pixel
+    transform (pose, then camera), then the block row matrix of `Geometry.stacked` picks each vertex's own
+    part's transform (no gather, no batch of 1 x 3 products). The rounded points land in one int32 buffer
+    whose per-part slices are views taken once, so a frame costs the GEMMs and one OpenCV call per polygon.
     """
-    if not geometry.parts:
-        return
-    verts, owner, spans = geometry.stacked
-    n = len(poses)
-    feats = np.empty((n, 5))
-    np.cos(poses[:, 2], out=feats[:, 0])
-    np.sin(poses[:, 2], out=feats[:, 1])
-    feats[:, 2:4] = poses[:, :2]
-    feats[:, 4] = 1.0
-    per_part = (feats @ mix.T).reshape(n, 2, 3).transpose(0, 2, 1)  # (P, 3, 2): columns x', y'
-    all_pts = np.rint(np.matmul(verts, per_part[owner])[:, 0, :]).astype(np.int32)  # (V, 2) pixels
-    for start, end, convex, fill, outline in spans:
-        pts = all_pts[start:end]
-        if convex:
-            cv2.fillConvexPoly(img, pts, fill)
-        else:
-            cv2.fillPoly(img, [pts], fill)
-        if outline is not None:
-            # A `thickness`-px band on the +x / +y side of each edge, as pygame draws its 2 px lines.
-            cv2.polylines(img, [pts], True, outline, 1)
-            for k in range(1, thickness):
-                cv2.polylines(img, [pts + (k, 0)], True, outline, 1)
-                cv2.polylines(img, [pts + (0, k)], True, outline, 1)
+
+    def __init__(self, geometry: Geometry, n_poses: int, thickness: int) -> None:
+        self.blocks, spans = geometry.stacked
+        self.n = n_poses
+        self.feats = np.ones((n_poses, 5))  # column 4 stays 1
+        self.points = np.empty((len(self.blocks), 2), dtype=np.int32)
+        self.parts = [(self.points[a:b], convex, fill, outline) for a, b, convex, fill, outline in spans]
+        # A `thickness`-px band on the +x / +y side of each edge, as pygame draws its 2 px lines.
+        self.shifts = [(k, 0) for k in range(1, thickness)] + [(0, k) for k in range(1, thickness)]
+
+    def set_poses(self, poses: np.ndarray, first: int = 0) -> None:
+        """Rows `first:` of the per-part features from (x, y, angle) `poses`."""
+        feats = self.feats[first:first + len(poses)]
+        np.cos(poses[:, 2], out=feats[:, 0])
+        np.sin(poses[:, 2], out=feats[:, 1])
+        feats[:, 2:4] = poses[:, :2]
+
+    def draw(self, img: np.ndarray, mix: np.ndarray, poses: np.ndarray | None = None, first: int = 0) -> None:
+        """Rasterise onto `img` (in place); `poses` (if given) replace the features' rows from `first` on."""
+        if not self.parts:
+            return
+        if poses is not None:
+            self.set_poses(poses, first)
+        n = self.n
+        per_part = (self.feats @ mix.T).reshape(n, 2, 3).transpose(0, 2, 1).reshape(3 * n, 2)  # [x; y; 1] rows
+        np.rint(self.blocks @ per_part, out=self.points, casting="unsafe")  # (V, 2) pixels
+        for pts, convex, fill, outline in self.parts:
+            if convex:
+                cv2.fillConvexPoly(img, pts, fill)
+            else:
+                cv2.fillPoly(img, [pts], fill)
+            if outline is not None:
+                cv2.polylines(img, [pts], True, outline, 1)
+                for shift in self.shifts:
+                    cv2.polylines(img, [pts + shift], True, outline, 1)
 
 
 @functools.lru_cache(maxsize=16)
@@ -253,10 +274,14 @@ class FrameRenderer:
         if view == "allo":
             self._static = _static_image(background, arena_size, self.dh, self.dw, self.thickness)
             self._mix = _allo_mixer(arena_size, self.dh, self.dw)
-        else:  # everything moves on screen: both layers are drawn as one batch
+            self._drawer = _PartDrawer(foreground, len(foreground.parts), self.thickness)
+            self._first = 0
+        else:  # everything moves on screen: both layers are drawn as one batch (the background's poses set once)
             self._blank = _blank(self.dh, self.dw)
-            self._joined = _joined(background.geometry, foreground)
-            self._background_poses = background.poses
+            self._first = len(background.poses)
+            self._drawer = _PartDrawer(_joined(background.geometry, foreground),
+                                       self._first + len(foreground.parts), self.thickness)
+            self._drawer.set_poses(background.poses)
         # The halvings down to the requested size (exact 2 x 2 box averages: OpenCV's fast path).
         self._halvings = []
         k = self.k
@@ -268,11 +293,10 @@ class FrameRenderer:
         """The `(H, W, 3)` uint8 RGB frame for foreground `poses` ((P, 3) array) and the robot's pose `camera`."""
         if self.view == "allo":
             img = self._static.copy()
-            _draw_parts(img, self.foreground, poses, self._mix, self.thickness)
+            self._drawer.draw(img, self._mix, poses)
         else:
             img = self._blank.copy()
-            mix = _mixer(_ego_camera(self.arena_size, camera, self.dh, self.dw))
-            _draw_parts(img, self._joined, np.concatenate([self._background_poses, poses]), mix, self.thickness)
+            self._drawer.draw(img, _mixer(_ego_camera(self.arena_size, camera, self.dh, self.dw)), poses, self._first)
         for size in self._halvings:
             img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
         return img

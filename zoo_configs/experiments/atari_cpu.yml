@@ -5,9 +5,9 @@
 # ~2-3 with the ICVF regulariser, 10 evaluation episodes ~20-60 s):
 #   data 2 games x (60k video frames, 100k + 5k transitions)   ~   700 core-s
 #   pre-train 2 x 3k steps (one per game serves both seeds)     ~ 1,300 core-s
-#   CQL QR-DQN 4 units x 6k steps per arm                       ~ 2,400 (none) + 9,600 (icvf) + 800 (frozen)
-#   evaluations 12 units x 4 x 10 episodes                      ~ 2,000 core-s
-# The paper's sizes are in atari_paper.yml; 6k gradient steps (about 2 passes over the 100k transitions)
+#   CQL QR-DQN 4 units x 4k steps per arm                       ~ 1,600 (none) + 6,400 (icvf) + 550 (frozen)
+#   evaluations 12 units x 3 x 10 episodes                      ~ 1,500 core-s
+# The paper's sizes are in atari_paper.yml; 4k gradient steps (about 1.3 passes over the 100k transitions)
 # is where a CPU run stops, and the learning curves show where it stands then. Settings are the paper's
 # (alpha 10) and the library's CQL QR-DQN defaults but a learning rate of 1e-4; none were tuned.
 name: atari_cpu
@@ -20,7 +20,7 @@ pretrain:
   steps: 3000
   shared: {batch_size: 32, learning_rate: 1.0e-4}
 downstream:
-  steps: 6000
+  steps: 4000
   eval_interval: 2000
   eval_episodes: 10
   max_episode_steps: 3000
