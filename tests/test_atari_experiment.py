@@ -57,11 +57,36 @@ def test_smoke_writes_every_output(smoke_run: tuple[ax.AtariConfig, Path, dict])
     table = result["table"]
     assert table.splitlines()[0] == "| arm | Pong | Pong (mean over evaluations) |"
     assert "Action probe" in table and "| majority_class |" in table
+    # The bar to clear: the labelled data's own mean return over its whole episodes (those that end in a
+    # termination, not cut by the transition budget), from its metadata, in the table and summary.
+    labelled = OfflineDataset.from_npz(ax.labelled_path(cfg, "Pong"))
+    ends = np.flatnonzero(labelled.terminations | labelled.truncations)
+    returns = [labelled.rewards[a + 1 : b + 1].sum() for a, b in zip([-1, *ends[:-1]], ends, strict=True)
+               if labelled.terminations[b]]
+    row = f"| labelled data's player (epsilon {cfg.labelled.epsilon}) |"
+    if returns:
+        assert summary["pong/behaviour/mean"] == pytest.approx(np.mean(returns)) and row in table
+    else:  # the smoke data's 300 transitions hold no whole Pong episode: nothing to report, nothing made up
+        assert "pong/behaviour/mean" not in summary and row not in table
     units = {r["arm"]: r for r in ax.finished_units(cfg, out)}
     assert units["icvf"]["setting"]["mode"] == "regularised" and units["icvf"]["setting"]["alpha"] == 10.0
     assert units["icvf_frozen"]["setting"]["mode"] == "frozen"
     assert units["none"]["setting"]["mode"] == "finetuned"
     assert units["oracle"]["labelled"] == 200 and units["none"]["labelled"] == 300
+
+
+def test_the_labelled_players_return_is_reported_from_the_data_metadata(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path / "cache")
+    assert ax.behaviour_return(tmp_path / "missing.npz") is None
+    path = ax.labelled_path(cfg, "Pong")
+    path.parent.mkdir(parents=True)
+    np.savez(path, metadata=np.array(json.dumps({"mean_return": -12.5})))
+    summary, table = ax.summarise(cfg, [], {})
+    assert summary["pong/behaviour/mean"] == -12.5
+    assert f"| labelled data's player (epsilon {cfg.labelled.epsilon}) | -12.5 |" in table
+    np.savez(path, metadata=np.array(json.dumps({"mean_return": None})))  # no whole episode collected
+    summary, table = ax.summarise(cfg, [], {})
+    assert "pong/behaviour/mean" not in summary and "labelled data's player" not in table
 
 
 def test_smoke_data_is_what_the_config_asks(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:

@@ -709,6 +709,17 @@ def plot_vzz(cfg: AtariConfig, path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------------- report
+def behaviour_return(path: Path) -> float | None:
+    """The mean episode return a collected dataset's metadata records (None for data without it, e.g. replay)."""
+    if not path.is_file():
+        return None
+    with np.load(path) as z:  # reads only the metadata entry, not the frames
+        if "metadata" not in z.files:
+            return None
+        value = json.loads(str(z["metadata"])).get("mean_return")
+    return None if value is None else float(value)
+
+
 def summarise(cfg: AtariConfig, results: list[dict[str, Any]], probes: dict[str, Any]) -> tuple[dict[str, float], str]:
     """``summary.json`` entries and the table: arms as rows, games as columns, then the action probe."""
     summary: dict[str, float] = {}
@@ -730,11 +741,21 @@ def summarise(cfg: AtariConfig, results: list[dict[str, Any]], probes: dict[str,
             summary[f"{game}/{arm}/curve_mean"] = float(np.mean(aucs))
             curve_cells.append(f"{np.mean(aucs):.1f} +- {np.std(aucs):.1f}")
         lines.append(f"| {arm} | " + " | ".join(cells) + " | " + " | ".join(curve_cells) + " |")
+    behaviour = {g: behaviour_return(labelled_path(cfg, g)) for g in cfg.games}
+    if any(v is not None for v in behaviour.values()):  # what the learner's data scored: the bar to clear
+        for g, v in behaviour.items():
+            if v is not None:
+                summary[f"{g.lower()}/behaviour/mean"] = v
+        cells = [("-" if v is None else f"{v:.1f}") for v in behaviour.values()]
+        lines.append(f"| labelled data's player (epsilon {cfg.labelled.epsilon}) | " + " | ".join(cells)
+                     + " |" + " |" * len(games))
     d = cfg.downstream
     note = (f"\nFinal mean return over {d.eval_episodes} episodes (sticky actions: {d.sticky_actions}, at most "
             f"{d.max_episode_steps} agent steps), mean +- std over seeds {cfg.seeds}; pre-training "
             f"{cfg.pretrain.steps} steps on the videos; CQL QR-DQN {d.steps} steps on "
-            f"{cfg.labelled.transitions} labelled transitions.\n")
+            f"{cfg.labelled.transitions} labelled transitions."
+            + (" The labelled data's player: the mean return of its whole collected episodes (no sticky actions, "
+               "no cap)." if any(v is not None for v in behaviour.values()) else "") + "\n")
     names = sorted({k.split("/")[1].removesuffix("_action_probe_accuracy") for k in probes
                     if "/" in k and k.endswith("_action_probe_accuracy")})
     probe_lines = ["", "Action probe (held-out accuracy of a linear head on frozen features predicting the "
