@@ -51,6 +51,10 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
     :param spec: the checkpoint's architecture, recorded by :func:`icvf_policy_kwargs`; lets
         ``Algo.load`` rebuild the extractor when the checkpoint file no longer exists (the zip holds
         the weights). Without it the checkpoint file must exist.
+    :param standardize: ``{"mean": [...], "std": [...]}`` per feature (from :func:`feature_statistics`):
+        phi(s) is returned as ``(phi(s) - mean) / std``, a fixed affine map (kept with the model). A phi
+        whose values barely move between the states of a task (a Nature CNN on Pong frames varies by
+        about 1e-4 around 0.1) otherwise hands the policy head an almost constant input.
     """
 
     def __init__(
@@ -60,6 +64,7 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         freeze: bool = True,
         member: int = 0,
         spec: dict[str, Any] | None = None,
+        standardize: dict[str, Any] | None = None,
     ) -> None:
         path = Path(checkpoint)
         ckpt = None
@@ -90,6 +95,11 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         self.freeze = freeze
         self.checkpoint_path = str(checkpoint)
         self.spec = spec
+        mean = std = None
+        if standardize is not None:
+            mean, std = _check_standardize(standardize, self.features_dim)
+        self.register_buffer("feature_mean", mean)  # None (no standardising) registers nothing to save
+        self.register_buffer("feature_inv_std", None if std is None else 1.0 / std)
         if freeze:
             self.requires_grad_(False)
 
@@ -106,26 +116,70 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         x = self.encoder(observations)
-        return x if self.phi is None else self.phi.forward_member(x, self.member)
+        x = x if self.phi is None else self.phi.forward_member(x, self.member)
+        if self.feature_mean is not None:
+            x = (x - self.feature_mean) * self.feature_inv_std
+        return x
+
+
+def _check_standardize(standardize: dict[str, Any], dim: int) -> tuple[th.Tensor, th.Tensor]:
+    """The ``standardize`` entry as float32 tensors, else a ValueError naming what is wrong."""
+    if not isinstance(standardize, dict) or set(standardize) != {"mean", "std"}:
+        got = sorted(standardize) if isinstance(standardize, dict) else type(standardize).__name__
+        raise ValueError(f"standardize must be a dict with the keys 'mean' and 'std', got {got}")
+    mean = th.as_tensor(standardize["mean"], dtype=th.float32).flatten()
+    std = th.as_tensor(standardize["std"], dtype=th.float32).flatten()
+    for name, t in (("mean", mean), ("std", std)):
+        if t.numel() != dim:
+            raise ValueError(f"standardize['{name}'] has {t.numel()} entries; the representation has {dim} features")
+        if not th.isfinite(t).all():
+            raise ValueError(f"standardize['{name}'] holds NaN or infinite values")
+    if (std <= 0).any():
+        raise ValueError(f"standardize['std'] must be positive, got a minimum of {float(std.min()):.3g}")
+    return mean, std
+
+
+def feature_statistics(checkpoint: str | os.PathLike, observations: Any, observation_space: gym.spaces.Space, *,
+                       member: int = 0, batch_size: int = 256, eps: float = 1e-6) -> dict[str, list[float]]:
+    """Per-feature mean and std (+ ``eps``) of the checkpoint's phi over ``observations`` (raw, e.g. uint8
+    frames, preprocessed as SB3 does): the ``standardize`` entry of :func:`icvf_policy_kwargs`."""
+    from stable_baselines3.common.preprocessing import preprocess_obs
+
+    obs = th.as_tensor(observations)
+    if len(obs) < 2:
+        raise ValueError(f"feature_statistics needs at least 2 observations, got {len(obs)}")
+    extractor = PretrainedFeaturesExtractor(observation_space, checkpoint, freeze=True, member=member)
+    extractor.eval()
+    with th.no_grad():
+        feats = th.cat([extractor(preprocess_obs(chunk, observation_space, normalize_images=True).float())
+                        for chunk in th.split(obs, batch_size)]).double()
+    if not th.isfinite(feats).all():
+        raise ValueError(f"phi of {checkpoint} is NaN or infinite on some of the observations")
+    return {"mean": feats.mean(0).tolist(), "std": (feats.std(0) + eps).tolist()}
 
 
 #: the name this extractor had when it loaded ICVF checkpoints only (saved models and old code keep working)
 ICVFFeaturesExtractor = PretrainedFeaturesExtractor
 
 
-def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0) -> dict[str, Any]:
+def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
+                          standardize: dict[str, Any] | None = None) -> dict[str, Any]:
     """``features_extractor_kwargs`` for :class:`PretrainedFeaturesExtractor` with the checkpoint's architecture
     recorded now, so a saved model rebuilds the extractor from its zip alone."""
-    return {
+    kwargs = {
         "checkpoint": str(checkpoint),
         "freeze": bool(freeze),
         "member": int(member),
         "spec": _spec_from_checkpoint(load_checkpoint(checkpoint)),
     }
+    if standardize is not None:
+        kwargs["standardize"] = standardize
+    return kwargs
 
 
 def icvf_policy_kwargs(
-    checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0, **policy_kwargs: Any
+    checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
+    standardize: dict[str, Any] | None = None, **policy_kwargs: Any
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (plus any other ``policy_kwargs``), its spec
     recorded up front so ``Algo.load`` works after the checkpoint file is deleted."""
@@ -135,7 +189,8 @@ def icvf_policy_kwargs(
     return {
         **policy_kwargs,
         "features_extractor_class": PretrainedFeaturesExtractor,
-        "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member),
+        "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member,
+                                                           standardize=standardize),
     }
 
 

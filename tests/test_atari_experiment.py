@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 
 pytest.importorskip("ale_py")
 pytest.importorskip("cv2")
@@ -87,6 +88,39 @@ def test_the_labelled_players_return_is_reported_from_the_data_metadata(tmp_path
     np.savez(path, metadata=np.array(json.dumps({"mean_return": None})))  # no whole episode collected
     summary, table = ax.summarise(cfg, [], {})
     assert "pong/behaviour/mean" not in summary and "labelled data's player" not in table
+
+
+def test_a_shared_pretraining_seed_serves_other_downstream_seeds(tmp_path: Path) -> None:
+    base = _smoke(tmp_path)
+    other = _smoke(tmp_path, seeds=[100], pretrain={**base.to_dict()["pretrain"], "seed": base.seeds[0]})
+    for steps in (0, None):  # the random init and the pre-trained checkpoint
+        assert ax.pretrain_path(other, "Pong", "icvf", 100, steps) == ax.pretrain_path(base, "Pong", "icvf",
+                                                                                       base.seeds[0], steps)
+    alone = _smoke(tmp_path, seeds=[100])
+    assert ax.pretrain_path(alone, "Pong", "icvf", 100) != ax.pretrain_path(base, "Pong", "icvf", base.seeds[0])
+    with pytest.raises(ValueError, match="pretrain.seed"):
+        _smoke(tmp_path, pretrain={"seed": "zero"})
+
+
+def test_standardized_features_unit(smoke_run: tuple[ax.AtariConfig, Path, dict], tmp_path: Path) -> None:
+    """downstream.standardize_features: phi enters the head standardised by labelled-frame statistics; the
+    option's default keeps the unit keys that runs made before it had."""
+    from sb3_icvf.algos import CQLQRDQN
+
+    cfg, _, _ = smoke_run
+    values = cfg.to_dict()
+    values["downstream"] = {**values["downstream"], "standardize_features": True, "standardize_frames": 50}
+    on = ax.AtariConfig.from_dict(values)
+    assert ax.unit_key(on, "Pong", "icvf_frozen", 0) != ax.unit_key(cfg, "Pong", "icvf_frozen", 0)
+    plain = {k: v for k, v in cfg.to_dict()["downstream"].items() if not k.startswith("standardize")}
+    assert ax.unit_key(ax.AtariConfig.from_dict({**cfg.to_dict(), "downstream": plain}), "Pong", "icvf_frozen",
+                       0) == ax.unit_key(cfg, "Pong", "icvf_frozen", 0)
+    result = ax.downstream_one(on.to_dict(), str(tmp_path), "Pong", "icvf_frozen", 0)
+    model = CQLQRDQN.load(result["model"], device="cpu")
+    extractor = model.policy.quantile_net.features_extractor
+    assert extractor.feature_mean is not None and th.isfinite(extractor.feature_inv_std).all()
+    with pytest.raises(ValueError, match="standardize_features must be true or false"):
+        ax.AtariConfig.from_dict({**values, "downstream": {**values["downstream"], "standardize_features": "yes"}})
 
 
 def test_smoke_data_is_what_the_config_asks(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:

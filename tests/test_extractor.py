@@ -357,3 +357,49 @@ def test_monolithic_checkpoint_gives_its_phi(tmp_path) -> None:
     assert ex.features_dim == model.features_dim == model.config.hidden_dims[-1] and ex.phi is not None
     obs = _vectors(5, 4, seed=9)
     np.testing.assert_allclose(ex(th.as_tensor(obs)).detach().numpy(), model.representation(obs), atol=1e-6)
+
+
+def test_standardized_features_have_unit_scale_and_survive_save_and_load(tmp_path) -> None:
+    """feature_statistics + standardize: phi over the given frames comes out with mean 0 and std 1 per
+    feature (images preprocessed as SB3 does), kept in the saved model, equal after a load without the file."""
+    from sb3_icvf.extractor import feature_statistics
+
+    frames = np.random.default_rng(0).integers(0, 256, (32, 16, 16, 3), dtype=np.uint8)
+    ckpt = _train_checkpoint(tmp_path / "img.pt", frames, 16, encoder="impala", batch_size=8, hidden_dims=(16, D))
+    obs = frames.transpose(0, 3, 1, 2)  # channel-first, as the policy sees them
+    space = gym.spaces.Box(0, 255, obs.shape[1:], np.uint8)
+    stats = feature_statistics(ckpt, obs, space)
+    raw = ICVF.load(ckpt).representation(obs)
+    np.testing.assert_allclose(stats["mean"], raw.mean(0), rtol=1e-4, atol=1e-6)
+    model = PPO("CnnPolicy", _TinyImageEnv(), n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs=icvf_policy_kwargs(ckpt, net_arch=[16], standardize=stats))
+    with th.no_grad():
+        feats = model.policy.extract_features(th.as_tensor(obs), model.policy.features_extractor).numpy()
+    np.testing.assert_allclose(feats.mean(0), 0.0, atol=1e-3)
+    live = raw.std(0) > 1e-4  # features that vary over these frames; dead ReLU units stay 0
+    assert live.any()
+    np.testing.assert_allclose(feats.std(0, ddof=1)[live], 1.0, atol=2e-2)
+    np.testing.assert_allclose(feats[:, ~live], 0.0, atol=1e-3)
+    actions, _ = model.predict(obs, deterministic=True)
+    model.save(tmp_path / "img.zip")
+    (tmp_path / "img.pt").unlink()
+    loaded = PPO.load(tmp_path / "img.zip", device="cpu")
+    assert th.equal(loaded.policy.features_extractor.feature_mean, model.policy.features_extractor.feature_mean)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+
+
+def test_bad_standardize_entries_are_named(cartpole_ckpt: str) -> None:
+    from sb3_icvf.extractor import feature_statistics
+
+    space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
+    good = {"mean": [0.0] * D, "std": [1.0] * D}
+    for bad, match in [({"mean": [0.0] * D}, "keys 'mean' and 'std'"),
+                       ({**good, "mean": [0.0] * (D - 1)}, "has 7 entries; the representation has 8"),
+                       ({**good, "std": [float("nan")] * D}, "NaN or infinite"),
+                       ({**good, "std": [0.0] * D}, "must be positive")]:
+        with pytest.raises(ValueError, match=match):
+            ICVFFeaturesExtractor(space, cartpole_ckpt, standardize=bad)
+    with pytest.raises(ValueError, match="at least 2 observations"):
+        feature_statistics(cartpole_ckpt, np.zeros((1, 4), np.float32), space)
+    plain = ICVFFeaturesExtractor(space, cartpole_ckpt)
+    assert plain.feature_mean is None and "feature_mean" not in plain.state_dict()

@@ -151,6 +151,17 @@ class PretrainConfig(_PretrainConfig):
     steps: int = 50_000
     shared: dict = field(default_factory=dict)
     per_seed: bool = False
+    seed: int | None = None  # with per_seed false, the one pre-training's seed (None: the first downstream seed)
+
+    def __post_init__(self) -> None:
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
+            raise ValueError(f"pretrain.seed must be an int or null, got {self.seed!r}")
+
+    def run_seed(self, seed: int, seeds: list[int]) -> int:
+        """The pre-training seed that serves downstream ``seed``: its own, or the one shared run's."""
+        if self.per_seed:
+            return int(seed)
+        return int(seeds[0] if self.seed is None else self.seed)
 
 
 @dataclass
@@ -168,6 +179,10 @@ class DownstreamConfig:
     net_arch: list = field(default_factory=list)  # layers between phi(s) and the quantile head
     n_quantiles: int = 200
     cql: dict = field(default_factory=dict)  # CQLQRDQN keywords: cql_alpha, learning_rate, batch_size, ...
+    # phi(s) standardised per feature by its mean and std over labelled frames (fixed at the start; see
+    # sb3_icvf.extractor.feature_statistics): every arm's head then sees inputs of unit scale
+    standardize_features: bool = False
+    standardize_frames: int = 2000
     arm_settings: dict = field(default_factory=dict)  # per arm: mode / alpha / steps
 
     def __post_init__(self) -> None:
@@ -178,7 +193,9 @@ class DownstreamConfig:
                 raise ValueError(f"unknown arm_settings keys {bad} for {arm!r}; valid: alpha, mode, steps")
             if "mode" in over:
                 choice(over["mode"], MODES, f"mode of {arm}")
-        for key in ("steps", "eval_interval", "eval_episodes", "max_episode_steps", "n_quantiles"):
+        if not isinstance(self.standardize_features, bool):
+            raise ValueError(f"downstream.standardize_features must be true or false, got {self.standardize_features!r}")
+        for key in ("steps", "eval_interval", "eval_episodes", "max_episode_steps", "n_quantiles", "standardize_frames"):
             if int(getattr(self, key)) <= 0:
                 raise ValueError(f"downstream.{key} must be positive, got {getattr(self, key)}")
         taken = sorted({"policy_kwargs", "dataset", "passive_dataset", "representation_alpha"} & set(self.cql))
@@ -446,7 +463,7 @@ def pretrain_overrides(cfg: AtariConfig, method: str) -> dict[str, Any]:
 def pretrain_path(cfg: AtariConfig, game: str, method: str, seed: int, steps: int | None = None) -> Path:
     """The checkpoint of ``method`` on ``game`` after ``steps`` (default ``pretrain.steps``; 0: random init)."""
     steps = cfg.pretrain.steps if steps is None else steps
-    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    seed = cfg.pretrain.run_seed(seed, cfg.seeds)
     key = config_key({"data": passive_path(cfg, game).name, "preset": cfg.pretrain.preset, "steps": steps,
                       "method": method, "config": pretrain_overrides(cfg, method), "seed": seed,
                       "code": stage_code(cfg, "pretrain")})
@@ -474,9 +491,8 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
     if done.exists():
         return str(path)
     passive = PassiveDataset.from_npz(passive_path(cfg, game))
-    run_seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
     model = make_pretrainer(method, passive, pretrain_overrides(cfg, method), preset=cfg.pretrain.preset,
-                            seed=run_seed, device="cpu")
+                            seed=cfg.pretrain.run_seed(seed, cfg.seeds), device="cpu")
     if steps == 0:
         model.save(path)
     else:
@@ -541,6 +557,9 @@ def final_model_path(cfg: AtariConfig, game: str, arm: str, seed: int, key: str)
 def unit_key(cfg: AtariConfig, game: str, arm: str, seed: int) -> str:
     data = oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game)
     d = dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)}
+    if not d["standardize_features"]:  # the option's default leaves the keys of earlier runs as they were
+        d.pop("standardize_features")
+        d.pop("standardize_frames")
     return config_key({"downstream": d, "data": data.name, "ckpt": arm_checkpoint(cfg, game, arm, seed).name,
                        "arm": dataclasses.asdict(ARMS[arm]), "seed": seed, "code": stage_code(cfg, "downstream")})
 
@@ -550,7 +569,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     import torch as th
 
     from sb3_icvf.algos import CQLQRDQN
-    from sb3_icvf.extractor import icvf_policy_kwargs
+    from sb3_icvf.extractor import feature_statistics, icvf_policy_kwargs
 
     th.set_num_threads(1)
     cfg = AtariConfig.from_dict(cfg_dict)
@@ -565,9 +584,14 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     data.check_spaces(env)
     setting = arm_setting(cfg.downstream, arm)
     ckpt = arm_checkpoint(cfg, game, arm, seed)
+    standardize = None
+    if cfg.downstream.standardize_features:
+        frames = np.random.default_rng(seed).choice(len(data), min(len(data), int(cfg.downstream.standardize_frames)),
+                                                    replace=False)
+        standardize = feature_statistics(ckpt, data.get(np.sort(frames))["observations"], env.observation_space)
     policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen",
                                        net_arch=[int(h) for h in cfg.downstream.net_arch],
-                                       n_quantiles=int(cfg.downstream.n_quantiles))
+                                       n_quantiles=int(cfg.downstream.n_quantiles), standardize=standardize)
     extra: dict[str, Any] = {}
     if setting["mode"] == "regularised":
         extra = {"passive_dataset": PassiveDataset.from_npz(passive_path(cfg, game)),
@@ -800,7 +824,7 @@ def run_atari(cfg: AtariConfig, out: str | Path, log: Callable[[str], None] = pr
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
     log(f"[data] {len(cfg.games)} games")
     map_jobs(make_data, [(cfg_dict, g) for g in cfg.games], cfg.workers)
-    seeds = cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1]
+    seeds = sorted({cfg.pretrain.run_seed(s, cfg.seeds) for s in cfg.seeds})
     methods = sorted({ARMS[a].method for a in cfg.arms if ARMS[a].method is not None})
     pre = [(cfg_dict, g, "icvf", s, 0) for g in cfg.games for s in seeds]  # the random init (none, probes)
     pre += [(cfg_dict, g, m, s, int(cfg.pretrain.steps)) for g in cfg.games for m in methods for s in seeds]
