@@ -57,7 +57,8 @@ def test_smoke_writes_every_output(smoke_run: tuple[ax.AtariConfig, Path, dict])
     assert result["probes"] == probes
     table = result["table"]
     assert table.splitlines()[0] == "| arm | Pong | Pong (mean over evaluations) |"
-    assert "Action probe" in table and "| majority_class |" in table
+    assert "Action probe" in table and "| majority_class |" in table and "Feature spread" in table
+    assert probes["pong/icvf_feature_spread"] >= 0.0
     # The bar to clear: the labelled data's own mean return over its whole episodes (those that end in a
     # termination, not cut by the transition budget), from its metadata, in the table and summary.
     labelled = OfflineDataset.from_npz(ax.labelled_path(cfg, "Pong"))
@@ -151,6 +152,14 @@ def test_rerun_reuses_the_cache_and_report_only_matches(smoke_run: tuple[ax.Atar
     with pytest.raises(FileNotFoundError, match="have not run yet"):
         ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "seeds": [0, 5]}), out, log=lambda _: None,
                      report_only=True)
+
+
+def test_feature_spread_tells_a_constant_phi_from_a_moving_one() -> None:
+    rng = np.random.default_rng(0)
+    constant = np.ones((50, 8)) * 0.1 + rng.normal(0, 1e-6, (50, 8))
+    moving = rng.normal(0, 1, (50, 8))
+    assert ax.feature_spread(constant) < 1e-4 < 0.5 < ax.feature_spread(moving)
+    assert ax.feature_spread(np.zeros((5, 3))) == 0.0
 
 
 def test_linear_probe_reads_a_linear_rule() -> None:

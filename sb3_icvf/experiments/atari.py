@@ -653,6 +653,15 @@ def linear_probe_accuracy(features: np.ndarray, actions: np.ndarray, test: np.nd
     return float(np.mean((design[test] @ coef).argmax(1) == actions[test]))
 
 
+def feature_spread(features: np.ndarray) -> float:
+    """How much phi moves between states: the mean over features of their std over the states, over the
+    mean magnitude of phi. Near 0 the representation is (almost) one constant vector, whatever a
+    standardising probe still reads from it."""
+    x = np.asarray(features, dtype=np.float64)
+    scale = float(np.abs(x).mean())
+    return float(x.std(0).mean() / scale) if scale > 0 else 0.0
+
+
 def _learner_features(model_path: str, obs: np.ndarray, env: Any) -> np.ndarray:
     """phi(s) of a trained CQL QR-DQN's own features extractor (the none arm's encoder after training)."""
     import torch as th
@@ -695,6 +704,7 @@ def action_probes(cfg: AtariConfig, results: list[dict[str, Any]]) -> dict[str, 
         for name, x in feats.items():
             acc = linear_probe_accuracy(x, actions, test, n_actions, float(cfg.probe.ridge))
             probes[f"{game.lower()}/{name}_action_probe_accuracy"] = acc
+            probes[f"{game.lower()}/{name}_feature_spread"] = feature_spread(x)
             per_arm.setdefault(name, []).append(acc)
         probes[f"{game.lower()}/probe_frames"] = {"train": int((~test).sum()), "test": int(test.sum())}
     for name, accs in per_arm.items():  # the mean over games: the keys the issue names
@@ -789,6 +799,14 @@ def summarise(cfg: AtariConfig, results: list[dict[str, Any]], probes: dict[str,
         key = "majority_class_accuracy" if name == "majority_class" else f"{name}_action_probe_accuracy"
         probe_lines.append(f"| {name} | " + " | ".join(
             f"{probes[f'{g}/{key}']:.3f}" if f"{g}/{key}" in probes else "-" for g in games) + " |")
+    if any(k.endswith("_feature_spread") for k in probes):
+        probe_lines += ["", "Feature spread (mean over features of their std over the probe states, over the mean "
+                        "|phi|; near 0: phi is almost one constant vector):", "",
+                        "| features | " + " | ".join(cfg.games) + " |", "|---" * (len(games) + 1) + "|"]
+        for name in names:
+            key = f"{name}_feature_spread"
+            probe_lines.append(f"| {name} | " + " | ".join(
+                f"{probes[f'{g}/{key}']:.2e}" if f"{g}/{key}" in probes else "-" for g in games) + " |")
     return summary, "\n".join(lines) + "\n" + note + "\n".join(probe_lines) + "\n"
 
 
