@@ -29,6 +29,19 @@ def linear_probe_rel_error(features: np.ndarray, targets: np.ndarray) -> float:
     return float(np.linalg.norm(resid) / denom)
 
 
+def feature_spread(features: np.ndarray) -> float:
+    """How much a representation moves between states: the mean over features of their std over the
+    states, over the mean magnitude of phi. Near 0 phi is (almost) one constant vector, however much a
+    standardising probe still reads from its small differences."""
+    x = np.asarray(features, dtype=np.float64)
+    if x.ndim != 2 or len(x) < 2:
+        raise ValueError(f"features must be (N >= 2, d), got shape {x.shape}")
+    if not np.isfinite(x).all():
+        raise ValueError("features must be finite")
+    scale = float(np.abs(x).mean())
+    return float(x.std(0).mean() / scale) if scale > 0 else 0.0
+
+
 def svd_features(value_matrix: np.ndarray, d: int) -> np.ndarray:
     """The best ``d``-dimensional linear state features for a ``(goals, states)`` value matrix."""
     centred = value_matrix - value_matrix.mean(axis=1, keepdims=True)

@@ -19,6 +19,7 @@ from sb3_icvf.data.offline import OfflineDataset  # noqa: E402
 from sb3_icvf.data.passive import PassiveDataset  # noqa: E402
 from sb3_icvf.experiments import atari as ax  # noqa: E402
 from sb3_icvf.experiments.common import read_metrics  # noqa: E402
+from sb3_icvf.probes import feature_spread  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "zoo_configs" / "experiments" / "atari_smoke.yml"
@@ -158,8 +159,12 @@ def test_feature_spread_tells_a_constant_phi_from_a_moving_one() -> None:
     rng = np.random.default_rng(0)
     constant = np.ones((50, 8)) * 0.1 + rng.normal(0, 1e-6, (50, 8))
     moving = rng.normal(0, 1, (50, 8))
-    assert ax.feature_spread(constant) < 1e-4 < 0.5 < ax.feature_spread(moving)
-    assert ax.feature_spread(np.zeros((5, 3))) == 0.0
+    assert feature_spread(constant) < 1e-4 < 0.5 < feature_spread(moving)
+    assert feature_spread(np.zeros((5, 3))) == 0.0
+    with pytest.raises(ValueError, match="N >= 2"):
+        feature_spread(np.ones((1, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        feature_spread(np.full((3, 3), np.nan))
 
 
 def test_linear_probe_reads_a_linear_rule() -> None:

@@ -140,3 +140,27 @@ def test_bench_cuda_without_a_gpu_is_a_clear_error(capsys):
     with pytest.raises(SystemExit):
         main(["--smoke", "--device", "cuda", "--methods", ""])
     assert "no CUDA device is visible" in capsys.readouterr().err
+
+
+def test_representation_spread_script(tmp_path, capsys):
+    """A fresh and a trained checkpoint of two methods: every row has its steps and spread, ICVF rows V's range."""
+    from scripts.representation_spread import main as spread_main
+
+    data = _npz(tmp_path)
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("hidden_dims: [16, 8]\nbatch_size: 32\n")
+    ckpts = []
+    for method, steps in (("icvf", 10), ("vip", 5)):
+        ckpts.append(tmp_path / f"{method}.pt")
+        assert cli_main(["pretrain", "--method", method, "--data", str(data), "--out", str(ckpts[-1]),
+                         "--config", str(cfg), "--steps", str(steps)]) == 0
+    out = tmp_path / "spread.json"
+    rows = spread_main(["--data", str(data), *map(str, ckpts), "--frames", "40", "--json", str(out)])
+    assert json.loads(out.read_text()) == rows
+    icvf, vip = rows[str(ckpts[0])], rows[str(ckpts[1])]
+    assert (icvf["steps"], vip["steps"]) == (10, 5)
+    assert icvf["feature_spread"] > 0 and vip["feature_spread"] > 0
+    assert icvf["vzz_range"] >= 0 and "vzz_range" not in vip
+    with pytest.raises(SystemExit):
+        spread_main(["--data", str(tmp_path / "missing.npz"), str(ckpts[0])])
+    assert "does not exist" in capsys.readouterr().err

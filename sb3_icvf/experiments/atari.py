@@ -57,6 +57,7 @@ from sb3_icvf.experiments.common import (
     train_offline_unit,
     write_metrics_csv,
 )
+from sb3_icvf.probes import feature_spread
 
 MODES = ("frozen", "finetuned", "regularised")
 LABELS = ("labelled", "oracle")
@@ -651,15 +652,6 @@ def linear_probe_accuracy(features: np.ndarray, actions: np.ndarray, test: np.nd
     a = design[~test]
     coef = np.linalg.solve(a.T @ a + ridge * np.eye(a.shape[1]), a.T @ onehot[~test])
     return float(np.mean((design[test] @ coef).argmax(1) == actions[test]))
-
-
-def feature_spread(features: np.ndarray) -> float:
-    """How much phi moves between states: the mean over features of their std over the states, over the
-    mean magnitude of phi. Near 0 the representation is (almost) one constant vector, whatever a
-    standardising probe still reads from it."""
-    x = np.asarray(features, dtype=np.float64)
-    scale = float(np.abs(x).mean())
-    return float(x.std(0).mean() / scale) if scale > 0 else 0.0
 
 
 def _learner_features(model_path: str, obs: np.ndarray, env: Any) -> np.ndarray:
