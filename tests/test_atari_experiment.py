@@ -147,9 +147,12 @@ def test_rerun_reuses_the_cache_and_report_only_matches(smoke_run: tuple[ax.Atar
     again = ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "code": {}}), out, log=lambda _: None)
     assert again["table"] == result["table"]
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no dataset was remade
+    run_seconds = json.loads((out / "summary.json").read_text())["seconds"]
     report = ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "code": {}}),
                           out, log=lambda _: None, report_only=True)
     assert report["table"] == result["table"]
+    rebuilt = json.loads((out / "summary.json").read_text())  # the run's wall time stays, the report's beside it
+    assert rebuilt["seconds"] == run_seconds and rebuilt["report_seconds"] >= 0
     with pytest.raises(FileNotFoundError, match="have not run yet"):
         ax.run_atari(ax.AtariConfig.from_dict({**cfg.to_dict(), "seeds": [0, 5]}), out, log=lambda _: None,
                      report_only=True)

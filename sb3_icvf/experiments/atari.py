@@ -828,7 +828,7 @@ def run_atari(cfg: AtariConfig, out: str | Path, log: Callable[[str], None] = pr
         saved = out / "config.yaml"
         if not cfg.code and saved.is_file():
             cfg.code = dict((yaml.safe_load(saved.read_text()) or {}).get("code") or {})
-        return _report(cfg, out, finished_units(cfg, out), t0, log)
+        return _report(cfg, out, finished_units(cfg, out), t0, log, report_only=True)
     cfg_dict = freeze_code(cfg).to_dict()
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
@@ -847,7 +847,7 @@ def run_atari(cfg: AtariConfig, out: str | Path, log: Callable[[str], None] = pr
 
 
 def _report(cfg: AtariConfig, out: Path, results: list[dict[str, Any]], t0: float,
-            log: Callable[[str], None]) -> dict[str, Any]:
+            log: Callable[[str], None], report_only: bool = False) -> dict[str, Any]:
     """metrics.csv, table.md, learning_curves.png, vzz_probe_episode.png, probes.json and summary.json."""
     rows = [r for res in results for r in res["rows"]]
     write_metrics_csv(rows, out / "metrics.csv")
@@ -860,10 +860,17 @@ def _report(cfg: AtariConfig, out: Path, results: list[dict[str, Any]], t0: floa
         plot_vzz(cfg, out / "vzz_probe_episode.png")
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
-    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    seconds = round(time.perf_counter() - t0, 1)
+    previous = out / "summary.json"
+    if report_only and previous.is_file():  # a rebuilt report keeps the run's own wall time
+        old = json.loads(previous.read_text())
+        summary["seconds"] = old.get("seconds", seconds)
+        summary["report_seconds"] = seconds
+    else:
+        summary["seconds"] = seconds
     summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
     write_json(out / "summary.json", summary)
-    log(f"[report] ({summary['seconds']:.0f} s)")
+    log(f"[report] ({seconds:.0f} s)")
     return {"summary": summary, "table": table, "probes": probes}
 
 
