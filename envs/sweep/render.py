@@ -69,8 +69,8 @@ class Geometry:
         owner = np.repeat(np.arange(len(counts)), counts)
         blocks = np.zeros((len(verts), 3 * len(counts)))
         rows = np.arange(len(verts))
-        blocks[rows, 3 * owner] = verts[:, 0] if len(verts) else 0.0
-        blocks[rows, 3 * owner + 1] = verts[:, 1] if len(verts) else 0.0
+        blocks[rows, 3 * owner] = verts[:, 0]
+        blocks[rows, 3 * owner + 1] = verts[:, 1]
         blocks[rows, 3 * owner + 2] = 1.0
         blocks.setflags(write=False)
         return blocks, spans
@@ -175,7 +175,7 @@ def _allo_mixer(arena_size: float, h: int, w: int) -> np.ndarray:
 
 def _draw(img: np.ndarray, layer: Layer, mix: np.ndarray, thickness: int) -> None:
     """Rasterise `layer` in order onto `img` (in place); `mix` is the camera as from `_mixer`."""
-    _PartDrawer(layer.geometry, len(layer.geometry.parts), thickness).draw(img, mix, layer.poses)
+    _PartDrawer(layer.geometry, thickness).draw(img, mix, layer.poses)
 
 
 class _PartDrawer:
@@ -187,10 +187,10 @@ class _PartDrawer:
     whose per-part slices are views taken once, so a frame costs the GEMMs and one OpenCV call per polygon.
     """
 
-    def __init__(self, geometry: Geometry, n_poses: int, thickness: int) -> None:
+    def __init__(self, geometry: Geometry, thickness: int) -> None:
         self.blocks, spans = geometry.stacked
-        self.n = n_poses
-        self.feats = np.ones((n_poses, 5))  # column 4 stays 1
+        self.n = len(geometry.parts)  # one pose per part
+        self.feats = np.ones((self.n, 5))  # column 4 stays 1
         self.points = np.empty((len(self.blocks), 2), dtype=np.int32)
         self.parts = [(self.points[a:b], convex, fill, outline) for a, b, convex, fill, outline in spans]
         # A `thickness`-px band on the +x / +y side of each edge, as pygame draws its 2 px lines.
@@ -274,13 +274,12 @@ class FrameRenderer:
         if view == "allo":
             self._static = _static_image(background, arena_size, self.dh, self.dw, self.thickness)
             self._mix = _allo_mixer(arena_size, self.dh, self.dw)
-            self._drawer = _PartDrawer(foreground, len(foreground.parts), self.thickness)
+            self._drawer = _PartDrawer(foreground, self.thickness)
             self._first = 0
         else:  # everything moves on screen: both layers are drawn as one batch (the background's poses set once)
             self._blank = _blank(self.dh, self.dw)
             self._first = len(background.poses)
-            self._drawer = _PartDrawer(_joined(background.geometry, foreground),
-                                       self._first + len(foreground.parts), self.thickness)
+            self._drawer = _PartDrawer(_joined(background.geometry, foreground), self.thickness)
             self._drawer.set_poses(background.poses)
         # The halvings down to the requested size (exact 2 x 2 box averages: OpenCV's fast path).
         self._halvings = []

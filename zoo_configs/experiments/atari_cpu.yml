@@ -1,4 +1,5 @@
-# Pong and Breakout on 2 CPU cores, sized to about 2.5 hours from rates measured on one shared core
+# Pong and Breakout on 2 CPU cores, sized to under 2.5 hours from rates measured on one shared core (the run
+# took 104 min on 2 cores shared with other jobs: docs/results/atari_cpu)
 # (python scripts/atari_from_videos.py ... and the probe script of the note: corrupted video written and
 # ingested ~220 video frames/s, controller collection ~700 steps/s, ICVF Nature-CNN pre-training at batch
 # 32 ~3-5 steps/s, CQL QR-DQN at batch 32 with 50 quantiles ~8-12 steps/s finetuned, ~22-33 frozen and
