@@ -1,11 +1,19 @@
-# The full State run: 3 seeds, every arm, sized to finish in about 80 minutes on 2 cores (2 workers).
-# Step counts: ICVF 10k steps (the paper: 250k); IQL 5k gradient steps for the arms compared (evaluated
-# every 2.5k; the learning curves of a 15k-step calibration run had flattened by 5k), 8k for the oracle
-# and behaviour cloning, which learn from 5-15x more data. On 2 cores a regularised IQL step (with the ICVF
-# loss on a passive batch) runs at about 6-8 steps/s, a plain one at about 17-22, one thread per worker.
+# The full State run: 3 seeds, every representation method, on 2 cores (2 workers).
+# Settings, chosen on downstream seed 100 (evaluation episodes 20,000,000+; docs/results/embodiment_swap_ablation):
+# IQL temperature 1 (the oracle reaches 0.75 there, against 0.25 at the library's default 3, so the
+# comparison has headroom) and the representation in V(s) only (Q and the actor read the raw state; the
+# shared encoder was worst on seed 100). Every representation is frozen, one mode for every method: a
+# regularised unit (the method's loss on a passive batch each step) costs about 2.7x a frozen one, which
+# with 8 methods x 3 seeds does not fit a session; the regularised ICVF at these settings is in
+# docs/results/embodiment_swap_state_t1 (seed 0: 0.067 against none's 0.073).
+# Step counts: every pre-training 10k steps (the paper: 250k), one pre-training (seed 0) per arm serving
+# the three downstream seeds; IQL 5k steps evaluated every 2.5k, 8k for the oracle and behaviour cloning.
+# Rates on 2 cores, one thread per worker: a plain or frozen IQL unit with its two evaluations about
+# 6-7 min, an oracle unit about 10, a pre-training about 7. The units run seed by seed.
+# The previous run (temperature 3, shared encoder, regularised) is docs/results/embodiment_swap_state_t3.
 name: embodiment_swap_state
 seeds: [0, 1, 2]
-arms: [none, icvf_same, icvf_cross, icvf_cross_frozen, oracle, bc_expert]
+arms: [none, icvf_cross, icvf_same, vip_cross, cpc_cross, curl_cross, apv_cross, oracle, vip_same, cpc_same, bc_expert]
 cache_dir: results/cache/embodiment_swap
 workers: 2
 data:
@@ -25,12 +33,10 @@ downstream:
   steps: 5000
   eval_interval: 2500
   eval_episodes: 50       # TestLayout seeds 10,000,000+, used by no dataset
-  mode: regularised       # the paper's XMagical setting: one shared encoder, actor gradient stopped,
-  placement: shared       # finetuned with alpha x the ICVF loss on the passive data
-  alpha: 10.0
+  mode: frozen
+  placement: v_only
   net_arch: {pi: [512, 512, 512], qf: [256, 256], vf: [256, 256]}
-  iql: {learning_rate: 0.001, actor_lr_schedule: cosine}
+  iql: {learning_rate: 0.001, actor_lr_schedule: cosine, temperature: 1.0}
   arm_settings:
-    icvf_cross_frozen: {mode: frozen}    # the same checkpoint, frozen (an ablation reported beside)
     oracle: {steps: 8000}
     bc_expert: {steps: 8000}
