@@ -222,3 +222,31 @@ def test_comparison_methods_run_as_arms(tmp_path: Path) -> None:
 
     assert load_checkpoint(es.pretrain_path(cfg, "vip_cross", 0))["method"] == "vip"
     assert "vip_cross_return_r2" in json.loads((out / "probes.json").read_text())
+
+
+def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Path) -> None:
+    """RLV is an arm like the others: no pre-training, the passive frames join the labelled data with the
+    inverse model's actions; a stopped run's report is rebuilt from the units that finished."""
+    values = yaml.safe_load(SMOKE.read_text())
+    values.update(cache_dir=str(tmp_path / "cache"), seeds=[0, 1], arms=["none", "rlv_cross"], workers=1)
+    values["downstream"].update(transitions=200, steps=4, eval_interval=2, eval_episodes=1, arm_settings={})
+    cfg = es.SwapConfig.from_dict(values)
+    assert not es.pretrains("rlv_cross") and es.pretrains("icvf_cross") and not es.pretrains("none")
+    out = tmp_path / "out"
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert not (tmp_path / "cache" / "icvf").exists()  # RLV trains no representation
+    run = json.loads((out / "runs" / "rlv_cross-s0.json").read_text())
+    sticks = sum(len(es.load_embodiment(tmp_path / "cache", cfg.data, b)[1]) for b in es._STICKS)
+    assert run["labelled"] == 200 and run["relabelled"] == sticks  # every passive transition of the sticks
+    table = (out / "table.md").read_text()
+    assert "| rlv_cross |" in table and "relabelled" in table
+    # report-only after a lost unit: the rest are reported, the lost one named and left out
+    (out / "runs" / "rlv_cross-s1.json").unlink()
+    logs: list[str] = []
+    result = es.run_embodiment_swap(cfg, out, log=logs.append, report_only=True)
+    assert result["summary"]["gripper/rlv_cross/n_seeds"] == 1 and result["summary"]["gripper/none/n_seeds"] == 2
+    assert any("rlv_cross-s1" in line for line in logs)
+    for f in (out / "runs").glob("*.json"):
+        f.unlink()
+    with pytest.raises(FileNotFoundError, match="no finished units"):
+        es.run_embodiment_swap(cfg, out, log=lambda _: None, report_only=True)

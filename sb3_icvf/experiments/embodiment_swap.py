@@ -54,7 +54,7 @@ TARGET = "Gripper"
 EMBODIMENTS = ("Gripper", "Shortstick", "Mediumstick", "Longstick")
 MODES = ("frozen", "finetuned", "regularised")
 PLACEMENTS = ("v_only", "shared")
-LEARNERS = ("iql", "bc")
+LEARNERS = ("iql", "bc", "rlv")
 #: Episode seeds of collected data: embodiment k, policy j start at DATA_SEED + 100_000 * (2 k + j).
 DATA_SEED_STRIDE = 100_000
 
@@ -65,7 +65,7 @@ class ArmSpec:
 
     passive: tuple[str, ...] | None  # embodiments whose passive frames pre-train the representation
     labelled: str  # "subsample" (the few labelled Gripper transitions), "all" (all of them), "expert"
-    learner: str = "iql"  # "iql" or "bc"
+    learner: str = "iql"  # "iql", "bc", or "rlv" (IQL on the labelled data plus the passive frames, relabelled)
     description: str = ""
     pretrain_from: str | None = None  # reuse this arm's pre-training (variants of one representation)
     method: str = "icvf"  # the pretrainer (sb3_icvf.baselines.METHODS): icvf, vip, cpc, curl, apv
@@ -91,7 +91,19 @@ ARMS: dict[str, ArmSpec] = {
        for m in ("vip", "cpc", "curl", "apv")},
     **{f"{m}_same": ArmSpec(("Gripper",), "subsample", method=m, description=f"{m} on the Gripper's frames")
        for m in ("vip", "cpc", "curl", "apv")},
+    # RLV: no representation; an inverse model and a reward model fitted on the labelled subsample label
+    # the passive frames, and IQL learns from both (the sticks' frames get Gripper actions: the paper's
+    # argument for why RLV fails across embodiments)
+    "rlv_cross": ArmSpec(_STICKS, "subsample", learner="rlv",
+                         description="IQL on the subsample plus the sticks' frames labelled by RLV's models"),
+    "rlv_same": ArmSpec(("Gripper",), "subsample", learner="rlv",
+                        description="IQL on the subsample plus the Gripper's frames labelled by RLV's models"),
 }
+
+
+def pretrains(arm: str) -> bool:
+    """Whether the arm learns a representation from its passive frames (RLV uses them as data instead)."""
+    return bool(ARMS[arm].passive) and ARMS[arm].learner != "rlv"
 
 
 def register_arm(name: str, spec: ArmSpec) -> None:
@@ -293,7 +305,6 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     import torch as th
 
     from sb3_icvf.baselines import make_pretrainer
-    from sb3_icvf.data.passive import PassiveDataset
 
     th.set_num_threads(1)
     cfg = SwapConfig.from_dict(cfg_dict)
@@ -302,10 +313,7 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     done = path.with_suffix(".done")
     if done.exists():
         return str(path)
-    cache = Path(cfg.cache_dir)
-    bodies = ARMS[arm].passive or ()
-    passives = [load_embodiment(cache, cfg.data, body)[1].passive() for body in bodies]
-    passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
+    passive = passive_frames(cfg, ARMS[arm].passive or ())
     method = ARMS[arm].method
     config = cfg.pretrain.icvf if method == "icvf" else {}
     model = make_pretrainer(method, passive, config, preset=cfg.pretrain.preset, seed=seed, device="cpu")
@@ -376,12 +384,21 @@ def unit_path(out: Path, arm: str, seed: int) -> Path:
 
 
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
-    ckpt = pretrain_path(cfg, arm, seed).name if ARMS[arm].passive else None
+    ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
     return _key({
         "downstream": dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)},
         "data": dataclasses.asdict(cfg.data), "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
         "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", *DATA_CODE),
+        **({"rlv_code": code_version("sb3_icvf.rlv")} if ARMS[arm].learner == "rlv" else {}),
     })
+
+
+def passive_frames(cfg: SwapConfig, bodies: Sequence[str]) -> Any:
+    """The passive frames of ``bodies`` (actions and rewards dropped), one dataset with source names."""
+    from sb3_icvf.data.passive import PassiveDataset
+
+    passives = [load_embodiment(Path(cfg.cache_dir), cfg.data, b)[1].passive() for b in bodies]
+    return passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
 
 
 def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> dict[str, Any]:
@@ -403,6 +420,13 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     env = make_env(cfg.data)
     data = labelled_data(cfg, arm, seed)
     check_layout(data, env, f"labelled data of arm {arm!r}")
+    labelled = len(data)
+    if spec.learner == "rlv":  # models fitted on the labelled subsample label the passive frames
+        from sb3_icvf.rlv import rlv_dataset
+
+        fit = {"seed": seed, "device": "cpu"}
+        data = rlv_dataset(data, passive_frames(cfg, spec.passive), reward="model", inverse_kwargs=fit,
+                           reward_kwargs=fit, names=("labelled", "relabelled"))
     setting = arm_setting(dcfg, arm)
     steps = setting["steps"]
     net_arch = dict(dcfg.net_arch) if isinstance(dcfg.net_arch, dict) else list(dcfg.net_arch)
@@ -411,17 +435,12 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     iql_kwargs = dict(dcfg.iql)
     if spec.learner == "bc":
         iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
-    if spec.passive:
+    if pretrains(arm):
         ckpt = pretrain_path(cfg, arm, seed)
         policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
                                            share_features_extractor=setting["placement"] == "shared")
         if setting["mode"] == "regularised":
-            bodies = spec.passive
-            passives = [load_embodiment(Path(cfg.cache_dir), cfg.data, b)[1].passive() for b in bodies]
-            from sb3_icvf.data.passive import PassiveDataset
-
-            passive = passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
-            extra = {"passive_dataset": passive, "representation_alpha": setting["alpha"]}
+            extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
 
     def build() -> Any:
@@ -446,7 +465,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         row={"seed": seed, "arm": arm},
     )
     env.close()
-    result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
+    result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": labelled,
+              "relabelled": len(data) - labelled,
               "final": rows[-1]["eval_score"], "rows": rows}
     write_json(path, result)
     return result
@@ -566,36 +586,68 @@ def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[
         summary.update(summary_entries(TASK, arm, finals))
         m, sd = summary[f"{TASK}/{arm}/mean"], summary[f"{TASK}/{arm}/std"]
         first = next(r for r in results if r["arm"] == arm)
-        mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if ARMS[arm].passive else "-"
+        mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if pretrains(arm) else "-"
+        if ARMS[arm].learner == "rlv":
+            mode = f"RLV: + {first.get('relabelled', 0)} relabelled passive transitions"
         steps = first["setting"].get("steps", first["rows"][-1]["step"])
         lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {steps} | {mode} |")
     return summary, "\n".join(lines) + "\n"
 
 
-def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run every stage (reusing cached ones) and write the results folder; returns the summary."""
+def finished_units(cfg: SwapConfig, out: Path, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """The finished units of ``out/runs`` for the config's arms and seeds, whatever their keys; missing ones
+    are named in the log (a stopped run's report then says, per arm, how many seeds it holds)."""
+    found, missing = [], []
+    for s in cfg.seeds:
+        for a in cfg.arms:
+            path = unit_path(out, a, s)
+            if path.exists():
+                found.append(json.loads(path.read_text()))
+            else:
+                missing.append(path.stem)
+    if not found:
+        raise FileNotFoundError(f"report_only: no finished units in {out / 'runs'}; run the experiment first")
+    if missing:
+        log(f"[report] {len(missing)} units have not finished and are left out: {', '.join(missing)}")
+    return found
+
+
+def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], None] = print, *,
+                        report_only: bool = False) -> dict[str, Any]:
+    """Run every stage (reusing cached ones) and write the results folder; returns the summary.
+
+    ``report_only`` rebuilds the report from the units finished in ``out/runs`` (no training, cache keys
+    not checked), e.g. for a run stopped before its last seed."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cache = Path(cfg.cache_dir)
+    t0 = time.perf_counter()
+    if report_only:
+        return _report(cfg, out, finished_units(cfg, out, log), t0, log, report_only=True)
     cfg_dict = cfg.to_dict()
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
-    t0 = time.perf_counter()
     bodies = sorted({TARGET, *(b for a in cfg.arms for b in (ARMS[a].passive or ()))}, key=EMBODIMENTS.index)
     specs = [s for b in bodies for s in collect_specs(cfg.data, b)]
     log(f"[collect] {len(specs)} datasets ({', '.join(bodies)})")
-    map_jobs(collect_one, [(cache, s) for s in specs], cfg.workers)
-    pre = [(a, s) for a in cfg.arms if ARMS[a].passive for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
+    map_jobs(collect_one, [(Path(cfg.cache_dir), s) for s in specs], cfg.workers)
+    pre = [(a, s) for a in cfg.arms if pretrains(a) for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
     pre = list({pretrain_path(cfg, a, s): (a, s) for a, s in pre}.values())  # variants share a pre-training
-    log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
+    log(f"[pretrain] {len(pre)} pre-training runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
     map_jobs(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
     units = [(cfg_dict, str(out), a, s) for s in cfg.seeds for a in cfg.arms]
     log(f"[downstream] {len(units)} runs of {cfg.downstream.steps} steps ({time.perf_counter() - t0:.0f} s)")
     results = map_jobs(downstream_one, units, cfg.workers)
+    return _report(cfg, out, results, t0, log)
+
+
+def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float, log: Callable[[str], None],
+            *, report_only: bool = False) -> dict[str, Any]:
+    """metrics.csv, table.md, learning curves, V(s, z, z) along an expert episode, probes, summary.json."""
     rows = [r for res in results for r in res["rows"]]
     write_metrics_csv(rows, out / "metrics.csv")
     summary, table = summarise(results, cfg.arms)
-    ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if ARMS[a].passive and not ARMS[a].pretrain_from}
+    ckpts = {a: str(pretrain_path(cfg, a, cfg.seeds[0])) for a in cfg.arms if pretrains(a) and not ARMS[a].pretrain_from}
+    ckpts = {a: c for a, c in ckpts.items() if Path(c).exists()}
     log(f"[report] ({time.perf_counter() - t0:.0f} s)")
     plot_curves(rows, cfg.arms, out / "learning_curves.png")
     probes: dict[str, float] = {}
@@ -608,16 +660,25 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
         names = [t for t in ("return", "debris_to_goal", "robot_xy", "heading", "debris_xy")
                  if any(k.endswith(f"_{t}_r2") for k in probes)]
         table += "\nLinear probes (held-out R^2, ridge on standardised features; Gripper data; seed-"
-        table += f"{cfg.seeds[0]} ICVFs):\n\n| features | " + " | ".join(f"{t} R^2" for t in names) + " |\n"
+        table += f"{cfg.seeds[0]} representations):\n\n| features | " + " | ".join(f"{t} R^2" for t in names) + " |\n"
         table += "|---" * (len(names) + 1) + "|\n"
         for fname in dict.fromkeys(k[: -len("_return_r2")] for k in probes if k.endswith("_return_r2")):
             vals = [probes.get(f"{fname}_{t}_r2", float("nan")) for t in names]
             table += f"| {fname} | " + " | ".join(f"{v:.3f}" for v in vals) + " |\n"
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
-    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    seconds = round(time.perf_counter() - t0, 1)
+    previous = out / "summary.json"
+    if report_only and previous.is_file():  # a rebuilt report keeps the run's own wall time
+        old = json.loads(previous.read_text())
+        summary["seconds"] = old.get("seconds", seconds)
+        summary["report_seconds"] = seconds
+    else:
+        summary["seconds"] = seconds
+    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
     write_json(out / "summary.json", summary)
     return {"summary": summary, "table": table, "probes": probes}
 
 
-__all__ = ["ARMS", "ArmSpec", "SwapConfig", "read_metrics", "register_arm", "run_embodiment_swap"]
+__all__ = ["ARMS", "ArmSpec", "SwapConfig", "finished_units", "pretrains", "read_metrics", "register_arm",
+           "run_embodiment_swap"]
