@@ -17,7 +17,8 @@ from sb3_icvf.experiments.embodiment_swap import SwapConfig, run_embodiment_swap
 def main(argv: list[str] | None = None) -> int:
     return run_experiment_script(
         argv, __doc__, SwapConfig, run_embodiment_swap,
-        "table.md, metrics.csv, summary.json, learning_curves.png, vzz_expert_episode.png", report_only=True,
+        "table.md, metrics.csv, summary.json, learning_curves.png, final_scores.png, vzz_expert_episode.png",
+        report_only=True,
     )
 
 

@@ -25,7 +25,7 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "out"
     result = es.run_embodiment_swap(cfg, out, log=lambda _: None)
     for name in ("config.yaml", "metrics.csv", "table.md", "summary.json", "learning_curves.png",
-                 "vzz_expert_episode.png", "probes.json"):
+                 "vzz_expert_episode.png", "probes.json", "final_scores.png"):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     for arm in cfg.arms:

@@ -250,6 +250,7 @@ def plot_learning_curves(
 
     panels = list(panels) if panels else [None]
     fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4), squeeze=False)
+    colours = arm_colours(arms)
     for ax, panel in zip(axes[0], panels, strict=True):
         sel = [r for r in rows if panel is None or r.get(panel_key) == panel]
         for arm in arms:
@@ -259,8 +260,8 @@ def plot_learning_curves(
             vals = [[r[metric] for r in sel if r["arm"] == arm and r["step"] == s] for s in steps]
             m = np.array([np.mean(v) for v in vals])
             sd = np.array([np.std(v) for v in vals])
-            ax.plot(steps, m, marker="o", label=arm)
-            ax.fill_between(steps, m - sd, m + sd, alpha=0.15)
+            ax.plot(steps, m, marker="o", label=arm, color=colours[arm])
+            ax.fill_between(steps, m - sd, m + sd, alpha=0.15, color=colours[arm])
         ax.set_xlabel("gradient steps")
         ax.set_ylabel(ylabel)
         if panel is not None:
@@ -269,6 +270,52 @@ def plot_learning_curves(
             ax.set_ylim(*ylim)
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_write(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def arm_colours(arms: Sequence[str]) -> dict[str, Any]:
+    """One distinct colour per arm (tab10, or tab20 past ten arms), the same in every plot of a run."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if len(arms) <= 10 else "tab20"]
+    return {a: cmap(i % cmap.N) for i, a in enumerate(arms)}
+
+
+def plot_final_bars(
+    finals: dict[str, list[float]],
+    path: Path,
+    *,
+    ylabel: str,
+    title: str = "",
+    ylim: tuple[float, float] | None = (0.0, 1.0),
+) -> None:
+    """Bars of the mean final score per arm (in the given order), std error bars and one dot per seed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    arms = [a for a, v in finals.items() if v]
+    colours = arm_colours(list(finals))
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.75 * len(arms) + 1.5), 4))
+    x = np.arange(len(arms))
+    means = [float(np.mean(finals[a])) for a in arms]
+    stds = [float(np.std(finals[a])) for a in arms]
+    ax.bar(x, means, yerr=stds, capsize=3, color=[colours[a] for a in arms], alpha=0.85)
+    for i, a in enumerate(arms):
+        ax.scatter(np.full(len(finals[a]), i) + np.linspace(-0.15, 0.15, len(finals[a])), finals[a],
+                   color="k", s=10, zorder=3)
+        ax.text(i, means[i] + stds[i] + 0.01, f"{means[i]:.2f}", ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(x, arms, rotation=40, ha="right", fontsize=8)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=9)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=110)
@@ -297,7 +344,9 @@ __all__ = [
     "choice",
     "code_version",
     "config_key",
+    "arm_colours",
     "map_jobs",
+    "plot_final_bars",
     "plot_learning_curves",
     "read_metrics",
     "run_experiment_script",

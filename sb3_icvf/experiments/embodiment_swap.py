@@ -37,6 +37,7 @@ from sb3_icvf.experiments.common import (
     PretrainConfig,
     code_version,
     map_jobs,
+    plot_final_bars,
     plot_learning_curves,
     read_metrics,
     sections_from_dict,
@@ -650,6 +651,10 @@ def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float
     ckpts = {a: c for a, c in ckpts.items() if Path(c).exists()}
     log(f"[report] ({time.perf_counter() - t0:.0f} s)")
     plot_curves(rows, cfg.arms, out / "learning_curves.png")
+    finals = {a: [r["final"] for r in results if r["arm"] == a] for a in cfg.arms}
+    seeds = sorted({r["seed"] for r in results})
+    plot_final_bars(finals, out / "final_scores.png", ylabel="final eval_score (TestLayout)",
+                    title=f"{cfg.name}: mean final eval_score, seeds {seeds} (dots: one per seed)")
     probes: dict[str, float] = {}
     if ckpts:
         icvf_ckpts = {a: c for a, c in ckpts.items() if ARMS[a].method == "icvf"}  # the ones with a V(s, z, z)

@@ -7,9 +7,11 @@
 # with 8 methods x 3 seeds does not fit a session; the regularised ICVF at these settings is in
 # docs/results/embodiment_swap_state_t1 (seed 0: 0.067 against none's 0.073).
 # Step counts: every pre-training 10k steps (the paper: 250k), one pre-training (seed 0) per arm serving
-# the three downstream seeds; IQL 5k steps evaluated every 2.5k, 8k for the oracle and behaviour cloning.
+# the three downstream seeds; IQL 5k steps evaluated every 2.5k, 8k for the oracle.
+# Behaviour cloning on the expert data (the ceiling, independent of these settings) is in the
+# temperature-3 run: 0.802 +- 0.055.
 # Rates on 2 cores, one thread per worker: a plain or frozen IQL unit with its two evaluations about
-# 6-7 min, an oracle unit about 10, a pre-training about 7. The units run seed by seed.
+# 6-7 min, an oracle unit about 10, a pre-training 7-14 (the ICVF's the slowest). The units run seed by seed.
 # The previous run (temperature 3, shared encoder, regularised) is docs/results/embodiment_swap_state_t3.
 name: embodiment_swap_state
 seeds: [0, 1, 2]
