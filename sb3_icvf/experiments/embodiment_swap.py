@@ -82,6 +82,8 @@ ARMS: dict[str, ArmSpec] = {
     ),
     "oracle": ArmSpec(None, "all", description="IQL on all Gripper frames with their true labels"),
     "bc_expert": ArmSpec(None, "expert", learner="bc", description="behaviour cloning on the expert's data"),
+    "bc_subsample": ArmSpec(None, "subsample", learner="bc",
+                            description="behaviour cloning on the labelled subsample (what IQL's actor gets)"),
     # the same representations under another name, so a config can give them other settings side by side
     "icvf_cross_frozen": ArmSpec(
         ("Shortstick", "Mediumstick", "Longstick"), "subsample", pretrain_from="icvf_cross",
