@@ -40,7 +40,7 @@ class CQLSACSanity:
 
     transitions: int = 50_000
     noise: float = 2.5
-    steps: int = 5_000
+    steps: int = 20_000  # CQL's Q is still propagating at 5k-11k steps (the return dips); stable from 13k
     net_arch: tuple[int, ...] = (128, 128)
     batch_size: int = 256
     cql_alpha: float = 5.0
