@@ -15,7 +15,7 @@
 # The previous run (temperature 3, shared encoder, regularised) is docs/results/embodiment_swap_state_t3.
 name: embodiment_swap_state
 seeds: [0, 1, 2]
-arms: [none, icvf_cross, icvf_same, vip_cross, cpc_cross, curl_cross, apv_cross, rlv_cross, oracle, vip_same, cpc_same, rlv_same]
+arms: [none, bc_subsample, icvf_cross, icvf_same, vip_cross, cpc_cross, curl_cross, apv_cross, rlv_cross, oracle, vip_same, cpc_same, rlv_same]
 cache_dir: results/cache/embodiment_swap
 workers: 2
 data:
