@@ -240,3 +240,20 @@ def test_shipped_configs_parse(name: str) -> None:
     assert cfg.name == name and {"none", "icvf"} <= set(cfg.arms)
     for arm in cfg.arms:
         ax.arm_setting(cfg.downstream, arm)
+
+
+def test_rlv_arm_labels_the_videos_with_rlv_models(smoke_run: tuple[ax.AtariConfig, Path, dict], tmp_path: Path) -> None:
+    """The rlv arm: the videos' frames join the labelled transitions with actions from an inverse model and
+    rewards from a reward model fitted on them; downstream.rlv sizes the models, and unknown keys fail."""
+    cfg, _, _ = smoke_run
+    values = cfg.to_dict()
+    values["downstream"] = {**values["downstream"], "rlv": {"steps": 3, "batch_size": 8}}
+    rlv_cfg = ax.AtariConfig.from_dict({**values, "arms": ["none", "rlv"]})
+    assert ax.unit_key(rlv_cfg, "Pong", "none", 0) != ax.unit_key(cfg, "Pong", "none", 0)  # the models' sizes count
+    result = ax.downstream_one(rlv_cfg.to_dict(), str(tmp_path), "Pong", "rlv", 0)
+    passive = PassiveDataset.from_npz(ax.passive_path(cfg, "Pong"))
+    assert result["labelled"] == cfg.labelled.transitions
+    assert result["relabelled"] == len(passive.transition_indices) > 0
+    assert np.isfinite(result["final"])
+    with pytest.raises(ValueError, match="unknown downstream.rlv keys"):
+        ax.AtariConfig.from_dict({**values, "downstream": {**values["downstream"], "rlv": {"stepz": 3}}})

@@ -75,6 +75,20 @@ def test_labelled_data_relabel_terminates_at_the_goal(tmp_path: Path) -> None:
     assert np.all(np.linalg.norm(batch["next_observations"][:, :2] - goal, axis=1) <= 0.45)
 
 
+def test_rlv_arm_adds_every_frame_with_inferred_actions_and_the_task_reward(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    mx.collect_one(cfg.to_dict(), "antmaze-umaze-diverse")
+    sub = mx.labelled_data(cfg, "antmaze-umaze-diverse", "none", seed=0)
+    rlv = mx.labelled_data(cfg, "antmaze-umaze-diverse", "rlv", seed=0)
+    full = mx.load_dataset(cfg, "antmaze-umaze-diverse")
+    assert len(rlv) == len(sub) + len(full.passive().transition_indices)
+    assert set(np.unique(rlv.rewards)) <= {-1.0, 0.0}  # the task's goal reward, relabelled as for the others
+    np.testing.assert_array_equal(rlv.terminations, rlv.rewards == 0.0)
+    acts = rlv.actions[len(sub):]
+    assert np.isfinite(acts).all() and acts.shape[1] == sub.actions.shape[1]
+    assert mx.ARMS["rlv"].representation is None  # nothing to pre-train
+
+
 def test_v_only_placement_puts_phi_in_place_of_v_first_layers(tmp_path: Path) -> None:
     cfg = _smoke(tmp_path)
     cfg_dict = cfg.to_dict()
@@ -90,8 +104,8 @@ def test_v_only_placement_puts_phi_in_place_of_v_first_layers(tmp_path: Path) ->
 def test_bad_input_is_named(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown dataset 'antmaze-giant-diverse'.*antmaze-medium-diverse"):
         mx.MazeConfig(datasets=["antmaze-giant-diverse"])
-    with pytest.raises(ValueError, match="unknown arm 'rlv'.*icvf_no_intent"):
-        mx.MazeConfig(arms=["none", "rlv"])
+    with pytest.raises(ValueError, match="unknown arm 'rlv_giant'.*icvf_no_intent"):
+        mx.MazeConfig(arms=["none", "rlv_giant"])
     with pytest.raises(ValueError, match=r"goal cell of Medium \[0, 0\] lies inside a wall"):
         mx.MazeConfig.from_dict({"datasets": ["antmaze-medium-play"], "downstream": {"goal_cells": {"Medium": [0, 0]}}})
     with pytest.raises(ValueError, match="outside the UMaze maze"):

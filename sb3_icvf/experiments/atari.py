@@ -60,7 +60,7 @@ from sb3_icvf.experiments.common import (
 from sb3_icvf.probes import feature_spread
 
 MODES = ("frozen", "finetuned", "regularised")
-LABELS = ("labelled", "oracle")
+LABELS = ("labelled", "oracle", "rlv")
 #: The modules whose source decides each stage's output (their hash names its cache files).
 STAGE_CODE: dict[str, tuple[str, ...]] = {
     "data": ("envs.atari", "sb3_icvf.collect.atari", "sb3_icvf.data.videos", "sb3_icvf.data.dqn_replay"),
@@ -80,7 +80,9 @@ class ArmSpec:
 
     method: str | None = "icvf"  # sb3_icvf.baselines.METHODS, or None for no pre-training
     mode: str | None = None  # frozen / finetuned / regularised; None: downstream.mode
-    data: str = "labelled"  # "labelled" (the downstream transitions) or "oracle" (the videos' play, labelled)
+    #: "labelled" (the downstream transitions), "oracle" (the videos' play, labelled) or "rlv" (the labelled
+    #: transitions plus the videos' frames with actions and rewards from RLV's models fitted on them)
+    data: str = "labelled"
     description: str = ""
 
 
@@ -93,6 +95,8 @@ ARMS: dict[str, ArmSpec] = {
     "oracle": ArmSpec(None, mode="finetuned", data="oracle",
                       description="CQL QR-DQN on the videos' play with its true actions and rewards"),
     **{m: ArmSpec(m, description=f"{m} representation") for m in ("vip", "cpc", "curl", "apv")},
+    "rlv": ArmSpec(None, mode="finetuned", data="rlv",
+                   description="CQL QR-DQN on the labelled transitions plus the videos relabelled by RLV's models"),
 }
 
 
@@ -185,9 +189,15 @@ class DownstreamConfig:
     standardize_features: bool = False
     standardize_frames: int = 2000
     arm_settings: dict = field(default_factory=dict)  # per arm: mode / alpha / steps
+    #: keywords of RLV's inverse and reward models (sb3_icvf.rlv.fit_inverse_model: steps, batch_size, ...)
+    rlv: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         choice(self.mode, MODES, "mode")
+        bad = sorted(set(self.rlv) - {"steps", "batch_size", "learning_rate", "weight_decay", "hidden_dims", "encoder"})
+        if bad:
+            raise ValueError(f"unknown downstream.rlv keys {bad}; valid: batch_size, encoder, hidden_dims, "
+                             "learning_rate, steps, weight_decay")
         for arm, over in self.arm_settings.items():
             bad = sorted(set(over) - {"mode", "alpha", "steps"})
             if bad:
@@ -561,6 +571,8 @@ def unit_key(cfg: AtariConfig, game: str, arm: str, seed: int) -> str:
     if not d["standardize_features"]:  # the option's default leaves the keys of earlier runs as they were
         d.pop("standardize_features")
         d.pop("standardize_frames")
+    if not d["rlv"]:  # likewise
+        d.pop("rlv")
     return config_key({"downstream": d, "data": data.name, "ckpt": arm_checkpoint(cfg, game, arm, seed).name,
                        "arm": dataclasses.asdict(ARMS[arm]), "seed": seed, "code": stage_code(cfg, "downstream")})
 
@@ -583,6 +595,13 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     env = make_eval_env(cfg, game)
     data = OfflineDataset.from_npz(oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game))
     data.check_spaces(env)
+    labelled = len(data)
+    if ARMS[arm].data == "rlv":  # models fitted on the labelled transitions label the videos' frames
+        from sb3_icvf.rlv import rlv_dataset
+
+        fit = {**cfg.downstream.rlv, "seed": seed, "device": "cpu"}
+        data = rlv_dataset(data, PassiveDataset.from_npz(passive_path(cfg, game)), reward="model",
+                           inverse_kwargs=fit, reward_kwargs=fit, names=("labelled", "relabelled"))
     setting = arm_setting(cfg.downstream, arm)
     ckpt = arm_checkpoint(cfg, game, arm, seed)
     standardize = None
@@ -627,7 +646,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     tmp.replace(final)
     env.close()
     result = {"key": key, "task": game.lower(), "game": game, "arm": arm, "seed": seed, "setting": setting,
-              "labelled": len(data), "final": rows[-1]["return"], "model": str(final), "rows": rows}
+              "labelled": labelled, "relabelled": len(data) - labelled, "final": rows[-1]["return"],
+              "model": str(final), "rows": rows}
     write_json(path, result)
     return result
 

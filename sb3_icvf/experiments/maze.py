@@ -89,7 +89,9 @@ class ArmSpec:
     """One arm: the representation it pre-trains (ICVF config overrides; None: none) and its labels."""
 
     representation: dict | None  # overrides of the method's config (e.g. {"variant": "no_intent"}); None: none
-    labelled: str = "subsample"  # "subsample" (downstream.transitions of whole episodes) or "all"
+    #: "subsample" (downstream.transitions of whole episodes), "all", or "rlv" (the subsample plus every
+    #: frame of the dataset with actions from RLV's inverse model fitted on the subsample)
+    labelled: str = "subsample"
     description: str = ""
     method: str = "icvf"  # the pretrainer (sb3_icvf.baselines.METHODS): icvf, vip, cpc, curl, apv
 
@@ -104,6 +106,8 @@ ARMS: dict[str, ArmSpec] = {
     **{f"icvf_d{d}": ArmSpec({"hidden_dims": [256, d]}, description=f"ICVF with d = {d}") for d in (4, 32, 2048)},
     # the paper's comparison methods, pre-trained on the same passive frames
     **{m: ArmSpec({}, method=m, description=f"{m} representation") for m in ("vip", "cpc", "curl", "apv")},
+    # RLV: no representation; the passive frames join the labelled subsample with inferred actions
+    "rlv": ArmSpec(None, labelled="rlv", description="IQL on the subsample plus every frame labelled by RLV"),
 }
 
 
@@ -111,8 +115,8 @@ def register_arm(name: str, spec: ArmSpec) -> None:
     """Add an arm (e.g. a comparison method) that configs can then name in ``arms``."""
     if name in ARMS:
         raise ValueError(f"arm {name!r} is already registered")
-    if spec.labelled not in ("subsample", "all"):
-        raise ValueError(f"bad arm spec {spec}: labelled must be 'subsample' or 'all'")
+    if spec.labelled not in ("subsample", "all", "rlv"):
+        raise ValueError(f"bad arm spec {spec}: labelled must be 'subsample', 'all' or 'rlv'")
     ARMS[name] = spec
 
 
@@ -342,9 +346,15 @@ def labelled_data(cfg: MazeConfig, name: str, arm: str, seed: int) -> OfflineDat
     from envs.maze import GOAL_RADIUS
 
     task = TASKS[name]
-    data = load_dataset(cfg, name)
-    if ARMS[arm].labelled == "subsample" and cfg.downstream.transitions < len(data):
-        data = data.subsample(int(cfg.downstream.transitions), by="episode", seed=seed)
+    full = load_dataset(cfg, name)
+    data = full
+    if ARMS[arm].labelled in ("subsample", "rlv") and cfg.downstream.transitions < len(full):
+        data = full.subsample(int(cfg.downstream.transitions), by="episode", seed=seed)
+    if ARMS[arm].labelled == "rlv":  # the task's own reward below, so only the inverse model is fitted
+        from sb3_icvf.rlv import fit_inverse_model, relabel
+
+        inverse = fit_inverse_model(data, seed=seed, device="cpu")
+        data = OfflineDataset.concatenate([data, relabel(full.passive(), inverse, 0.0)], names=["labelled", "relabelled"])
     return relabel_for_goal(data, goal_xy(cfg, task), GOAL_RADIUS)
 
 

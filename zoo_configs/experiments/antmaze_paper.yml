@@ -3,7 +3,7 @@
 name: antmaze_paper
 datasets: [antmaze-medium-diverse, antmaze-medium-play, antmaze-large-diverse, antmaze-large-play]
 seeds: [0, 1, 2, 3, 4]
-arms: [none, icvf, icvf_no_intent, icvf_monolithic, oracle]
+arms: [none, icvf, icvf_no_intent, icvf_monolithic, oracle, vip, cpc, curl, apv, rlv]
 data: {transitions: 1000000, episode_steps: 1000}
 pretrain: {steps: 250000, per_seed: true}
 downstream:

@@ -8,7 +8,7 @@
 name: atari_paper
 games: [Pong, Breakout, Seaquest, Qbert]
 seeds: [0, 1, 2, 3, 4]
-arms: [none, icvf, icvf_frozen, icvf_finetuned, oracle, vip, cpc, curl, apv]
+arms: [none, icvf, icvf_frozen, icvf_finetuned, oracle, vip, cpc, curl, apv, rlv]
 videos: {videos: 8, frames: 40000, size: [640, 480], epsilon: 0.1, seed: 1000}
 labelled: {transitions: 100000, epsilon: 0.3, seed: 0}
 pretrain:
