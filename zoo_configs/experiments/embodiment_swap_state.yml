@@ -10,9 +10,9 @@
 # the three downstream seeds; IQL 5k steps evaluated every 2.5k, 8k for the oracle.
 # Behaviour cloning on the expert data (the ceiling, independent of these settings) is in the
 # temperature-3 run: 0.802 +- 0.055.
-# Measured on 2 cores, one thread per worker (the run's summary.json): collection 78 s, the eight
-# pre-trainings 22 min (the ICVF's 12-14 min each, the others 4-6), a frozen or plain IQL unit with its two
-# evaluations 4-4.5 min, an oracle unit 6.5; 105 min in all. The units run seed by seed.
+# Measured on 2 cores, one thread per worker (this run's logs and unit files): collection 78 s, the eight
+# pre-trainings about 32 min (the ICVF's 12-14 min each, the others 4-6), a frozen or plain IQL unit with its two
+# evaluations 4-4.5 min, an oracle unit 6.5; about 117 min in all. The units run seed by seed.
 # The previous run (temperature 3, shared encoder, regularised) is docs/results/embodiment_swap_state_t3.
 name: embodiment_swap_state
 seeds: [0, 1, 2]
