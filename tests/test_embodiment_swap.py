@@ -250,3 +250,10 @@ def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Pat
         f.unlink()
     with pytest.raises(FileNotFoundError, match="no finished units"):
         es.run_embodiment_swap(cfg, out, log=lambda _: None, report_only=True)
+
+
+@pytest.mark.parametrize("name", ["embodiment_swap_smoke", "embodiment_swap_state", "embodiment_swap_pixels",
+                                  "embodiment_swap_pixels_cpu"])
+def test_shipped_configs_parse(name: str) -> None:
+    cfg = es.SwapConfig.from_yaml(SMOKE.parent / f"{name}.yml")
+    assert cfg.arms and all(a in es.ARMS for a in cfg.arms)
