@@ -243,7 +243,9 @@ def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Pat
     # report-only after a lost unit: the rest are reported, the lost one named and left out
     (out / "runs" / "rlv_cross-s1.json").unlink()
     logs: list[str] = []
+    run_seconds = json.loads((out / "summary.json").read_text())["seconds"]
     result = es.run_embodiment_swap(cfg, out, log=logs.append, report_only=True)
+    assert result["summary"]["seconds"] == run_seconds and "report_seconds" in result["summary"]
     assert result["summary"]["gripper/rlv_cross/n_seeds"] == 1 and result["summary"]["gripper/none/n_seeds"] == 2
     assert any("rlv_cross-s1" in line for line in logs)
     for f in (out / "runs").glob("*.json"):

@@ -56,6 +56,7 @@ from sb3_icvf.experiments.common import (
     summary_entries,
     train_offline_unit,
     write_metrics_csv,
+    write_summary,
 )
 from sb3_icvf.probes import feature_spread
 
@@ -66,7 +67,7 @@ STAGE_CODE: dict[str, tuple[str, ...]] = {
     "data": ("envs.atari", "sb3_icvf.collect.atari", "sb3_icvf.data.videos", "sb3_icvf.data.dqn_replay"),
     "pretrain": ("sb3_icvf.pretrainer", "sb3_icvf.icvf", "sb3_icvf.baselines", "sb3_icvf.nets",
                  "sb3_icvf.data.goals", "sb3_icvf.data.passive", "sb3_icvf.data.augment"),
-    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer"),
+    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", "sb3_icvf.rlv"),
 }
 #: Pre-training settings every method shares here (the release's Atari encoder and augmentation).
 SHARED_PRETRAIN: dict[str, Any] = {"encoder": "nature", "augmentation": {"pad": 8, "contrast": 0.1, "brightness": 0.1}}
@@ -880,16 +881,7 @@ def _report(cfg: AtariConfig, out: Path, results: list[dict[str, Any]], t0: floa
         plot_vzz(cfg, out / "vzz_probe_episode.png")
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
-    seconds = round(time.perf_counter() - t0, 1)
-    previous = out / "summary.json"
-    if report_only and previous.is_file():  # a rebuilt report keeps the run's own wall time
-        old = json.loads(previous.read_text())
-        summary["seconds"] = old.get("seconds", seconds)
-        summary["report_seconds"] = seconds
-    else:
-        summary["seconds"] = seconds
-    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
-    write_json(out / "summary.json", summary)
+    seconds = write_summary(summary, out, results, t0, report_only=report_only)
     log(f"[report] ({seconds:.0f} s)")
     return {"summary": summary, "table": table, "probes": probes}
 

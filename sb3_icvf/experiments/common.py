@@ -276,6 +276,23 @@ def plot_learning_curves(
     plt.close(fig)
 
 
+def write_summary(summary: dict[str, Any], out: Path, results: list[dict[str, Any]], t0: float, *,
+                  report_only: bool = False) -> float:
+    """Add the wall time and the units' summed time to ``summary`` and write ``out/summary.json``; a report
+    rebuilt with ``report_only`` keeps the run's own ``seconds`` (its time goes to ``report_seconds``).
+    Returns this call's seconds since ``t0``."""
+    seconds = round(time.perf_counter() - t0, 1)
+    previous = out / "summary.json"
+    if report_only and previous.is_file():
+        summary["seconds"] = json.loads(previous.read_text()).get("seconds", seconds)
+        summary["report_seconds"] = seconds
+    else:
+        summary["seconds"] = seconds
+    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
+    write_json(out / "summary.json", summary)
+    return seconds
+
+
 def arm_colours(arms: Sequence[str]) -> dict[str, Any]:
     """One distinct colour per arm (tab10, or tab20 past ten arms), the same in every plot of a run."""
     import matplotlib
@@ -355,4 +372,5 @@ __all__ = [
     "summary_entries",
     "train_offline_unit",
     "write_metrics_csv",
+    "write_summary",
 ]

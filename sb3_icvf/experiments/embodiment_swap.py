@@ -44,6 +44,7 @@ from sb3_icvf.experiments.common import (
     summary_entries,
     train_offline_unit,
     write_metrics_csv,
+    write_summary,
 )
 from sb3_icvf.experiments.common import choice as _choice
 from sb3_icvf.experiments.common import (
@@ -674,16 +675,7 @@ def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float
             table += f"| {fname} | " + " | ".join(f"{v:.3f}" for v in vals) + " |\n"
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
-    seconds = round(time.perf_counter() - t0, 1)
-    previous = out / "summary.json"
-    if report_only and previous.is_file():  # a rebuilt report keeps the run's own wall time
-        old = json.loads(previous.read_text())
-        summary["seconds"] = old.get("seconds", seconds)
-        summary["report_seconds"] = seconds
-    else:
-        summary["seconds"] = seconds
-    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
-    write_json(out / "summary.json", summary)
+    write_summary(summary, out, results, t0, report_only=report_only)
     return {"summary": summary, "table": table, "probes": probes}
 
 

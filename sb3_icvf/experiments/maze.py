@@ -46,6 +46,7 @@ from sb3_icvf.experiments.common import (
     summary_entries,
     train_offline_unit,
     write_metrics_csv,
+    write_summary,
 )
 
 MODES = ("frozen", "finetuned", "regularised")
@@ -54,7 +55,7 @@ STAGE_CODE: dict[str, tuple[str, ...]] = {
     "data": ("envs.maze", "sb3_icvf.collect.maze", "sb3_icvf.collect.antmaze", "sb3_icvf.collect.ant_controller"),
     "pretrain": ("sb3_icvf.pretrainer", "sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals",
                  "sb3_icvf.data.passive"),
-    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer"),
+    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", "sb3_icvf.rlv"),
 }
 PLACEMENTS = ("v_only", "shared")
 
@@ -618,7 +619,7 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     cfg_dict = cfg.to_dict()
     t0 = time.perf_counter()
     if report_only:
-        return _report(cfg, out, finished_units(cfg, out), t0, log)
+        return _report(cfg, out, finished_units(cfg, out), t0, log, report_only=True)
     cfg_dict = freeze_code(cfg).to_dict()
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
@@ -635,7 +636,8 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     return _report(cfg, out, results, t0, log)
 
 
-def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float, log: Callable[[str], None]) -> dict[str, Any]:
+def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float, log: Callable[[str], None],
+            *, report_only: bool = False) -> dict[str, Any]:
     """metrics.csv, table.md, learning_curves.png and summary.json from the finished units."""
     rows = [r for res in results for r in res["rows"]]
     write_metrics_csv(rows, out / "metrics.csv")
@@ -644,10 +646,8 @@ def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float
                          panels=cfg.datasets)
     with atomic_write(out / "table.md") as f:
         f.write(table.encode())
-    summary["seconds"] = round(time.perf_counter() - t0, 1)
-    summary["unit_seconds"] = round(sum(r["rows"][-1]["seconds"] for r in results), 1)
-    write_json(out / "summary.json", summary)
-    log(f"[report] ({summary['seconds']:.0f} s)")
+    seconds = write_summary(summary, out, results, t0, report_only=report_only)
+    log(f"[report] ({seconds:.0f} s)")
     return {"summary": summary, "table": table}
 
 
