@@ -125,6 +125,8 @@ def test_register_arm_rejects_duplicates_and_bad_specs() -> None:
         es.register_arm("none", es.ArmSpec(None, "subsample"))
     with pytest.raises(ValueError, match="bad arm spec"):
         es.register_arm("new_arm", es.ArmSpec(None, "everything"))
+    with pytest.raises(ValueError, match="RLV needs passive frames"):
+        es.register_arm("rlv_nothing", es.ArmSpec(None, "subsample", learner="rlv"))
 
 
 def test_discounted_returns_restart_at_episode_ends() -> None:

@@ -116,6 +116,8 @@ def register_arm(name: str, spec: ArmSpec) -> None:
         raise ValueError(f"arm {name!r} is already registered")
     if spec.labelled not in ("subsample", "all", "expert") or spec.learner not in LEARNERS:
         raise ValueError(f"bad arm spec {spec}")
+    if spec.learner == "rlv" and not spec.passive:
+        raise ValueError(f"arm {name!r}: RLV needs passive frames to relabel (passive=None)")
     ARMS[name] = spec
 
 
