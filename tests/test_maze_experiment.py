@@ -127,6 +127,27 @@ def test_bad_input_is_named(tmp_path: Path) -> None:
         mx.check_layout(point_like, mx.TASKS["antmaze-medium-diverse"], "that dataset")
 
 
+def test_evaluation_samples_the_actor_when_asked() -> None:
+    """``eval_deterministic: false`` evaluates sampled actions (the mean action's averaged gait can stand still)."""
+
+    class Recorder:
+        def __init__(self) -> None:
+            self.flags: set[bool] = set()
+
+        def predict(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, None]:
+            self.flags.add(deterministic)
+            return np.zeros((len(obs), 8), np.float32), None
+
+    for flag in (True, False):
+        cfg = mx.MazeConfig.from_dict({"datasets": ["antmaze-umaze-diverse"], "downstream": {"eval_deterministic": flag}})
+        model = Recorder()
+        result = mx.evaluate(model, cfg, "antmaze-umaze-diverse", episodes=1)
+        assert model.flags == {flag}
+        assert result["episode_steps"] == mx.EPISODE_STEPS["ant"]["UMaze"]
+    with pytest.raises(ValueError, match="eval_deterministic must be true or false"):
+        mx.MazeConfig.from_dict({"downstream": {"eval_deterministic": "no"}})
+
+
 def test_script_rejects_unknown_keys_and_missing_config(tmp_path: Path) -> None:
     from scripts import maze_icvf
 

@@ -151,6 +151,9 @@ class DownstreamConfig:
     eval_interval: int = 100_000
     eval_episodes: int = 50
     eval_seed: int = 10_000_000
+    #: evaluate the actor's mean action (True) or sample from its Gaussian (False, the lead to try when the
+    #: mean action does not walk: an averaged gait can stand still where sampled ones move)
+    eval_deterministic: bool = True
     goal_cells: dict = field(default_factory=dict)  # per maze, overriding GOAL_CELLS
     start_cell: list = field(default_factory=lambda: list(START_CELL))
     mode: str = "regularised"
@@ -175,6 +178,8 @@ class DownstreamConfig:
             raise ValueError("downstream.steps, eval_interval and eval_episodes must be positive")
         if int(self.transitions) < 2:
             raise ValueError(f"downstream.transitions must be >= 2, got {self.transitions}")
+        if not isinstance(self.eval_deterministic, bool):
+            raise ValueError(f"downstream.eval_deterministic must be true or false, got {self.eval_deterministic!r}")
 
 
 @dataclass
@@ -452,7 +457,7 @@ def evaluate(model: Any, cfg: MazeConfig, name: str, episodes: int | None = None
     closest = goal_cells_away(grid, goal, obs[:, :2])
     final = closest.copy()
     while alive.any():
-        actions, _ = model.predict(obs, deterministic=True)
+        actions, _ = model.predict(obs, deterministic=bool(cfg.downstream.eval_deterministic))
         stepped = np.flatnonzero(alive)
         for i in stepped:
             o, _, term, trunc, info = envs_[i].step(actions[i])
