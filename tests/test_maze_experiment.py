@@ -208,3 +208,39 @@ def test_goal_cells_away_counts_cells_of_the_shortest_path() -> None:
     assert d[1] > 2  # UMaze's path bends around the wall, longer than the straight line
     wall = grid.cell_to_xy((0, 0))  # a wall cell counts as its nearest free cell
     assert np.isfinite(mx.goal_cells_away(grid, goal, wall[None])).all()
+
+
+def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path) -> None:
+    """scripts/maze_actor_probe.py: the advantage weights on the data and how far the actor walks."""
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.data.offline import OfflineDataset
+
+    cfg = mx.MazeConfig.from_dict({"datasets": ["antmaze-umaze-diverse"], "seeds": [0]})
+    env = mx.make_eval_env(cfg, mx.TASKS["antmaze-umaze-diverse"])
+    rng = np.random.default_rng(0)
+    n = 64
+    data = OfflineDataset.from_arrays(
+        rng.normal(size=(n, 29)).astype(np.float32), rng.uniform(-1, 1, (n, 8)).astype(np.float32),
+        -np.ones(n, np.float32), np.zeros(n, bool), next_observations=rng.normal(size=(n, 29)).astype(np.float32),
+    )
+    model = IQL("MlpPolicy", env, dataset=data, seed=0, device="cpu", batch_size=16, temperature=10.0)
+    model.learn(5)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    result = mx.actor_probe(model, cfg, "antmaze-umaze-diverse", data, batch=32, episodes=1, steps=10)
+    assert 0.0 <= result["weight_share_clipped"] <= result["weight_share_above_1"] <= 1.0
+    assert result["weight_mean"] > 0 and result["travel_mean"] >= 0.0 and -1.0 <= result["torso_up_z_mean"] <= 1.0
+    assert result["data_abs_action"] == pytest.approx(np.abs(data.actions).mean(), rel=0.5)
+    class Empty:
+        def __len__(self) -> int:
+            return 0
+
+    with pytest.raises(ValueError, match="non-empty"):
+        mx.actor_probe(model, cfg, "antmaze-umaze-diverse", Empty())  # type: ignore[arg-type]
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("maze_actor_probe", ROOT / "scripts" / "maze_actor_probe.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    with pytest.raises(SystemExit):
+        script.main(["--config", str(tmp_path / "missing.yaml"), "--model", str(path)])

@@ -657,3 +657,59 @@ def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float
 
 
 __all__ = ["ARMS", "TASKS", "ArmSpec", "MazeConfig", "MazeTask", "register_arm", "run_maze"]
+
+
+# ----------------------------------------------------------------------------------- actor diagnosis
+
+
+def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *, batch: int = 8192,
+                episodes: int = 4, steps: int = 300, seed: int = 0) -> dict[str, float]:
+    """Why an IQL actor does or does not move: its advantage weights on ``data`` and its walk from the start.
+
+    The weights exp(beta (Q - V)) (clipped) say which transitions the actor imitates: their mean, median, the
+    share above 1 and at the clip, and the xy speed per step of the transitions they favour (top tenth)
+    against all. The walk: ``episodes`` evaluation episodes of ``steps`` mean actions from the start cell,
+    with the xy distance travelled and the torso's up-axis z at the end (1 upright, < 0 flipped), which
+    tells an ant standing still from one lying on its back.
+    """
+    import torch as th
+
+    from envs.maze.ant_direction import torso_up_z
+
+    if len(data) < 1:
+        raise ValueError("actor_probe needs a non-empty dataset")
+    rng = np.random.default_rng(seed)
+    got = data.get(rng.integers(0, len(data), int(batch)))
+    p = model.policy
+    with th.no_grad():
+        obs = th.as_tensor(got["observations"], device=model.device)
+        act = th.as_tensor(got["actions"], device=model.device)
+        adv = (p.q_values(p.q_features(obs), act, target=True).min(0).values - p.value(obs)).cpu().numpy()
+        mean = p.actor_mean(obs).cpu().numpy()
+    w = np.minimum(np.exp(model.temperature * adv), model.max_weight)
+    speed = np.linalg.norm(got["next_observations"][:, :2] - got["observations"][:, :2], axis=1)
+    top = w >= np.quantile(w, 0.9)
+    out = {"advantage_mean": float(adv.mean()), "weight_mean": float(w.mean()), "weight_median": float(np.median(w)),
+           "weight_share_above_1": float((w > 1).mean()), "weight_share_clipped": float((w >= model.max_weight).mean()),
+           "speed_all": float(speed.mean()), "speed_top_weights": float(speed[top].mean()),
+           "actor_abs_action": float(np.abs(mean).mean()), "data_abs_action": float(np.abs(got["actions"]).mean())}
+    task = TASKS[name]
+    env = make_eval_env(cfg, task)
+    options = {"reset_cell": np.array(start_cell(cfg, task.maze)), "goal_cell": np.array(goal_cell(cfg, task.maze))}
+    travel, up = [], []
+    for ep in range(int(episodes)):
+        o, _ = env.reset(seed=cfg.downstream.eval_seed + ep, options=options)
+        start = o[:2].copy()
+        for _ in range(int(steps)):
+            a, _ = model.predict(o, deterministic=True)
+            o, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+        travel.append(float(np.linalg.norm(o[:2] - start)))
+        if task.body == "ant":
+            up.append(float(torso_up_z(o[3:7])))
+    env.close()
+    out["travel_mean"] = float(np.mean(travel))
+    if up:
+        out["torso_up_z_mean"] = float(np.mean(up))
+    return out
