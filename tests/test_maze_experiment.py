@@ -230,6 +230,11 @@ def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path) -> None:
     result = mx.actor_probe(model, cfg, "antmaze-umaze-diverse", data, batch=32, episodes=1, steps=10)
     assert 0.0 <= result["weight_share_clipped"] <= result["weight_share_above_1"] <= 1.0
     assert result["weight_mean"] > 0 and result["travel_mean"] >= 0.0 and -1.0 <= result["torso_up_z_mean"] <= 1.0
+    assert "travel_sampled_mean" not in result  # the default actor is deterministic: sampling = its mean
+    gauss = IQL("MlpPolicy", env, dataset=data, seed=0, device="cpu", batch_size=16, policy_kwargs={"actor": "gaussian"})
+    gauss.learn(5)
+    both = mx.actor_probe(gauss, cfg, "antmaze-umaze-diverse", data, batch=32, episodes=1, steps=10)
+    assert both["travel_sampled_mean"] >= 0.0 and -1.0 <= both["torso_up_z_sampled_mean"] <= 1.0
     assert result["data_abs_action"] == pytest.approx(np.abs(data.actions).mean(), rel=0.5)
     class Empty:
         def __len__(self) -> int:

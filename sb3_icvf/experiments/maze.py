@@ -151,8 +151,8 @@ class DownstreamConfig:
     eval_interval: int = 100_000
     eval_episodes: int = 50
     eval_seed: int = 10_000_000
-    #: evaluate the actor's mean action (True) or sample from its Gaussian (False, the lead to try when the
-    #: mean action does not walk: an averaged gait can stand still where sampled ones move)
+    #: evaluate the actor's mean action (True) or sample from it (False; differs only for IQL's Gaussian actor,
+    #: ``policy_kwargs={"actor": "gaussian"}``, where an averaged gait can stand still and sampled ones move)
     eval_deterministic: bool = True
     goal_cells: dict = field(default_factory=dict)  # per maze, overriding GOAL_CELLS
     start_cell: list = field(default_factory=lambda: list(START_CELL))
@@ -668,8 +668,8 @@ def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *,
 
     The weights exp(beta (Q - V)) (clipped) say which transitions the actor imitates: their mean, median, the
     share above 1 and at the clip, and the xy speed per step of the transitions they favour (top tenth)
-    against all. The walk: ``episodes`` evaluation episodes of ``steps`` mean actions from the start cell,
-    with the xy distance travelled and the torso's up-axis z at the end (1 upright, < 0 flipped), which
+    against all. The walk: ``episodes`` evaluation episodes of ``steps`` mean actions (and, for a Gaussian
+    actor, as many of sampled ones: ``*_sampled``) from the start cell, with the xy distance travelled and the torso's up-axis z at the end (1 upright, < 0 flipped), which
     tells an ant standing still from one lying on its back.
     """
     import torch as th
@@ -696,20 +696,22 @@ def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *,
     task = TASKS[name]
     env = make_eval_env(cfg, task)
     options = {"reset_cell": np.array(start_cell(cfg, task.maze)), "goal_cell": np.array(goal_cell(cfg, task.maze))}
-    travel, up = [], []
-    for ep in range(int(episodes)):
-        o, _ = env.reset(seed=cfg.downstream.eval_seed + ep, options=options)
-        start = o[:2].copy()
-        for _ in range(int(steps)):
-            a, _ = model.predict(o, deterministic=True)
-            o, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                break
-        travel.append(float(np.linalg.norm(o[:2] - start)))
-        if task.body == "ant":
-            up.append(float(torso_up_z(o[3:7])))
+    gaussian = getattr(model.policy, "actor_type", "deterministic") == "gaussian"  # else sampled = mean
+    for deterministic, tag in ((True, ""), (False, "_sampled"))[: 2 if gaussian else 1]:
+        travel, up = [], []
+        for ep in range(int(episodes)):
+            o, _ = env.reset(seed=cfg.downstream.eval_seed + ep, options=options)
+            start = o[:2].copy()
+            for _ in range(int(steps)):
+                a, _ = model.predict(o, deterministic=deterministic)
+                o, _, term, trunc, _ = env.step(a)
+                if term or trunc:
+                    break
+            travel.append(float(np.linalg.norm(o[:2] - start)))
+            if task.body == "ant":
+                up.append(float(torso_up_z(o[3:7])))
+        out[f"travel{tag}_mean"] = float(np.mean(travel))
+        if up:
+            out[f"torso_up_z{tag}_mean"] = float(np.mean(up))
     env.close()
-    out["travel_mean"] = float(np.mean(travel))
-    if up:
-        out["torso_up_z_mean"] = float(np.mean(up))
     return out

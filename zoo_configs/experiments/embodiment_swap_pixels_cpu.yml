@@ -1,11 +1,12 @@
-# The Pixels variant sized for 2 CPU cores (about 2 hours with 2 workers; not yet run), for where the raw
-# input is not already a compact state: 48 x 48 RGB frames (the smallest size SB3's Nature CNN takes is 36),
-# a Nature CNN encoder for the ICVF and for IQL, and the State run's downstream settings (temperature 1,
-# phi frozen in V(s)). Sized from rates measured on 2 cores with one thread per worker (a 300-step probe of
-# this config): collection about 2,400 frames/s, ICVF pre-training about 11 steps/s (batch 64), IQL with a
-# CNN about 8 steps/s with its evaluations. So: collection of 4 x 150k frames about 4 min, the two
-# pre-trainings of 20k steps about 30 min each, 12 IQL units of 5k steps about 12 min each: about 210
-# core-minutes, 105-120 min on 2 workers. The GPU-sized run is embodiment_swap_pixels.yml.
+# The Pixels variant on 2 CPU cores, for where the raw input is not already a compact state: 48 x 48 RGB frames
+# (the smallest size SB3's Nature CNN takes is 36), a Nature CNN encoder for the ICVF and for IQL, and the State
+# run's downstream settings (temperature 1, phi frozen in V(s)). It was sized from a 300-step probe to about
+# 2 hours; the first full run measured more (2 workers on 2 cores, a third process beside them most of the time):
+# collection of 4 x 150k frames 3 min, the two 20k-step pre-trainings 44 min side by side (about 7.6 steps/s
+# each), one IQL unit of 5k steps with its two 50-episode evaluations 31-32 min (about 2.6 steps/s), the
+# oracle's 8k steps about 50 min. So the whole run (12 units) needs about 4.3 hours on 2 cores so shared, and a session
+# that gives it 2 hours finishes one seed; the units resume from their checkpoints. The GPU-sized run is
+# embodiment_swap_pixels.yml.
 name: embodiment_swap_pixels_cpu
 seeds: [0, 1, 2]
 arms: [none, icvf_cross, icvf_same, oracle]
