@@ -4,7 +4,7 @@
 # 2 hours; the first full run measured more (2 workers on 2 cores, a third process beside them most of the time):
 # collection of 4 x 150k frames 3 min, the two 20k-step pre-trainings 44 min side by side (about 7.6 steps/s
 # each), one IQL unit of 5k steps with its two 50-episode evaluations 31-32 min (about 2.6 steps/s), the
-# oracle's 8k steps about 50 min. So the whole run (12 units) needs about 4.3 hours on 2 cores so shared, and a session
+# oracle's 8k steps 53 min. So the whole run (12 units) needs about 4.3 hours on 2 cores so shared, and a session
 # that gives it 2 hours finishes one seed; the units resume from their checkpoints. The GPU-sized run is
 # embodiment_swap_pixels.yml.
 name: embodiment_swap_pixels_cpu
