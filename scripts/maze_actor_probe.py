@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sb3_icvf.data.io import write_json  # noqa: E402
 from sb3_icvf.experiments.common import apply_overrides  # noqa: E402
-from sb3_icvf.experiments.maze import TASKS, MazeConfig, actor_probe, labelled_data, make_eval_env  # noqa: E402
+from sb3_icvf.experiments.maze import ARMS, TASKS, MazeConfig, actor_probe, labelled_data, make_eval_env  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
         name = args.dataset or cfg.datasets[0]
         if name not in TASKS:
             raise ValueError(f"unknown dataset {name!r}; valid: {', '.join(sorted(TASKS))}")
+        if args.arm not in ARMS:
+            raise ValueError(f"unknown arm {args.arm!r}; valid: {', '.join(sorted(ARMS))}")
         model = IQL.load(args.model, env=make_eval_env(cfg, TASKS[name]), device="cpu")
         result = actor_probe(model, cfg, name, labelled_data(cfg, name, args.arm, args.seed))
     except (ValueError, KeyError, FileNotFoundError) as err:

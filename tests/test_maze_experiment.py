@@ -210,7 +210,7 @@ def test_goal_cells_away_counts_cells_of_the_shortest_path() -> None:
     assert np.isfinite(mx.goal_cells_away(grid, goal, wall[None])).all()
 
 
-def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path) -> None:
+def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """scripts/maze_actor_probe.py: the advantage weights on the data and how far the actor walks."""
     from sb3_icvf.algos import IQL
     from sb3_icvf.data.offline import OfflineDataset
@@ -249,3 +249,9 @@ def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path) -> None:
     spec.loader.exec_module(script)
     with pytest.raises(SystemExit):
         script.main(["--config", str(tmp_path / "missing.yaml"), "--model", str(path)])
+    config = tmp_path / "config.yaml"
+    config.write_text("datasets: [antmaze-umaze-diverse]\n")
+    assert script.main(["--config", str(config), "--model", str(path), "--arm", "rlv_giant"]) == 2
+    assert "unknown arm 'rlv_giant'" in capsys.readouterr().err
+    assert script.main(["--config", str(config), "--model", str(path), "--dataset", "antmaze-giant"]) == 2
+    assert "unknown dataset 'antmaze-giant'" in capsys.readouterr().err

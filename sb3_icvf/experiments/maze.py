@@ -656,8 +656,6 @@ def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float
     return {"summary": summary, "table": table}
 
 
-__all__ = ["ARMS", "TASKS", "ArmSpec", "MazeConfig", "MazeTask", "register_arm", "run_maze"]
-
 
 # ----------------------------------------------------------------------------------- actor diagnosis
 
@@ -669,8 +667,9 @@ def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *,
     The weights exp(beta (Q - V)) (clipped) say which transitions the actor imitates: their mean, median, the
     share above 1 and at the clip, and the xy speed per step of the transitions they favour (top tenth)
     against all. The walk: ``episodes`` evaluation episodes of ``steps`` mean actions (and, for a Gaussian
-    actor, as many of sampled ones: ``*_sampled``) from the start cell, with the xy distance travelled and the torso's up-axis z at the end (1 upright, < 0 flipped), which
-    tells an ant standing still from one lying on its back.
+    actor, as many of sampled ones: ``*_sampled``) from the start cell, with the xy distance travelled and
+    the torso's up-axis z at the end (1 upright, < 0 flipped), which tells an ant standing still from one
+    lying on its back.
     """
     import torch as th
 
@@ -715,3 +714,6 @@ def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *,
             out[f"torso_up_z{tag}_mean"] = float(np.mean(up))
     env.close()
     return out
+
+
+__all__ = ["ARMS", "TASKS", "ArmSpec", "actor_probe", "MazeConfig", "MazeTask", "register_arm", "run_maze"]
