@@ -139,13 +139,32 @@ def config_key(obj: Any) -> str:
     return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
+def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Pool-worker initializer: end this worker once its parent is gone (killed by a signal, say).
+
+    A parent stopped by SIGTERM or SIGKILL runs no cleanup, and its spawned workers would go on computing
+    (and writing to the cache) unseen; a daemon thread polling the parent's pid stops them within
+    ``poll_s`` seconds. Units save atomically at every evaluation, so a rerun resumes from the last one.
+    """
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def map_jobs(fn: Callable, jobs: list[tuple], workers: int) -> list[Any]:
-    """``[fn(*job) for job in jobs]``, in ``workers`` spawned processes when more than one."""
+    """``[fn(*job) for job in jobs]``, in ``workers`` spawned processes when more than one (each ends
+    with its parent, so a killed run leaves no workers behind)."""
     if workers <= 1 or len(jobs) <= 1:
         return [fn(*j) for j in jobs]
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         return list(pool.map(fn, *zip(*jobs, strict=True)))
 
 

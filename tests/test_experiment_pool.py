@@ -1,0 +1,69 @@
+"""The experiments' process pool: results in job order, and no worker outlives a killed parent."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+from sb3_icvf.experiments.common import map_jobs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_map_jobs_keeps_job_order_serial_and_spawned() -> None:
+    jobs = [(2, 3), (3, 2), (5, 1)]
+    assert map_jobs(pow, jobs, 1) == map_jobs(pow, jobs, 2) == [8, 9, 5]
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie, dead but not yet reaped, counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
+    (tmp_path / "slowjob.py").write_text(textwrap.dedent("""
+        import os, time
+        from pathlib import Path
+
+        def job(path):
+            Path(path).write_text(str(os.getpid()))
+            time.sleep(120)
+    """))
+    pids = [tmp_path / "a.pid", tmp_path / "b.pid"]
+    parent = textwrap.dedent(f"""
+        import slowjob
+        from sb3_icvf.experiments.common import map_jobs
+        if __name__ == "__main__":
+            map_jobs(slowjob.job, [({str(pids[0])!r},), ({str(pids[1])!r},)], 2)
+    """)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    proc = subprocess.Popen([sys.executable, "-c", parent], env=env, cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 60
+        while not all(p.exists() and p.read_text() for p in pids):
+            assert proc.poll() is None, "the parent exited before its workers started"
+            assert time.monotonic() < deadline, "the workers did not start within 60 s"
+            time.sleep(0.2)
+        workers = [int(p.read_text()) for p in pids]
+        assert all(_alive(w) for w in workers)
+        proc.send_signal(signal.SIGKILL)  # no cleanup runs in the parent
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 15
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers), "a pool worker outlived its killed parent"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
