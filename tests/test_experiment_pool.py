@@ -1,4 +1,5 @@
-"""The experiments' process pool: results in job order, and no worker outlives a killed parent."""
+"""Pieces the experiments share: the process pool (job order kept, no worker outliving a killed parent) and
+the probes' feature scaling."""
 
 from __future__ import annotations
 
@@ -9,6 +10,9 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 from sb3_icvf.experiments.common import map_jobs
 
@@ -67,3 +71,33 @@ def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_feature_scale_floors_dead_units() -> None:
+    from sb3_icvf.experiments.common import feature_scale
+
+    rng = np.random.default_rng(0)
+    train = np.c_[rng.normal(size=(500, 3)), np.zeros(500), 1e-5 * rng.normal(size=500)]
+    mu, sd = feature_scale(train)
+    assert np.allclose(mu, train.mean(0)) and np.allclose(sd[:3], train[:, :3].std(0))
+    assert np.all(sd[3:] >= 0.01 * np.median(train.std(0)))  # dead and near-dead units: floored, not 1e-6
+    with pytest.raises(ValueError, match="rows >= 2"):
+        feature_scale(np.zeros(5))
+
+
+def test_probes_survive_a_unit_dead_on_the_training_rows() -> None:
+    """A ReLU unit at 0 on every training row and active on one held-out row must not wreck the probes."""
+    from sb3_icvf.experiments.common import ridge_r2
+    from sb3_icvf.experiments.maze_probes import decode_probe
+
+    rng = np.random.default_rng(0)
+    n = 2000
+    live = rng.normal(size=(n, 4))
+    test = np.arange(n) % 5 == 0
+    dead = np.zeros((n, 1))
+    dead[np.flatnonzero(test)[0]] = 0.08
+    feats = np.c_[live, dead].astype(np.float32)
+    obs = np.c_[live[:, :2] @ rng.normal(size=(2, 2)), rng.normal(size=(n, 2))].astype(np.float32)
+    err = decode_probe(feats, obs, test, "point", steps=400)
+    assert err["decode_xy_rel_error"] < 0.5, err
+    assert ridge_r2(feats, {"y": obs[:, :2]}, test)["y"] > 0.9

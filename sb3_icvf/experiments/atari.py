@@ -50,6 +50,7 @@ from sb3_icvf.experiments.common import (
     choice,
     code_version,
     config_key,
+    feature_scale,
     map_jobs,
     plot_learning_curves,
     sections_from_dict,
@@ -667,7 +668,7 @@ def linear_probe_accuracy(features: np.ndarray, actions: np.ndarray, test: np.nd
                           ridge: float = 1.0) -> float:
     """Held-out accuracy of a linear head (ridge regression onto one-hot actions, standardised features)."""
     x = np.asarray(features, dtype=np.float64)
-    mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
+    mu, sd = feature_scale(x[~test])
     design = np.c_[(x - mu) / sd, np.ones(len(x))]
     onehot = np.eye(n_actions)[actions]
     a = design[~test]

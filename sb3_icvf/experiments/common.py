@@ -358,10 +358,24 @@ def plot_final_bars(
     plt.close(fig)
 
 
+def feature_scale(train: np.ndarray, floor: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Per-feature mean and std of the probes' training rows, the std floored at ``floor`` times the median.
+
+    A ReLU unit that is dead on the training rows (std 0, or 1e-4 where the median is 0.5) would be scaled
+    by 1e6 and turn one held-out activation into an input of 1e4-1e5, wrecking a probe fitted without it
+    (an AntMaze-large decoder read x, y back with relative error 3.7); the floor keeps such units at the
+    scale of the rest, and leaves every unit above it standardised as before.
+    """
+    if train.ndim != 2 or len(train) < 2:
+        raise ValueError(f"feature_scale needs a (rows >= 2, features) array; got shape {train.shape}")
+    sd = train.std(0)
+    return train.mean(0), np.maximum(sd, max(floor * float(np.median(sd)), 1e-6))
+
+
 def ridge_r2(x: np.ndarray, targets: dict[str, np.ndarray], test: np.ndarray, lam: float = 1.0) -> dict[str, float]:
     """Held-out R^2 of ridge probes (standardised features) of each target; columns averaged."""
     x = np.asarray(x, dtype=np.float64)
-    mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
+    mu, sd = feature_scale(x[~test])
     design = np.c_[(x - mu) / sd, np.ones(len(x))]
     a = design[~test]
     gram = a.T @ a + lam * np.eye(a.shape[1])
@@ -381,6 +395,7 @@ __all__ = [
     "code_version",
     "config_key",
     "arm_colours",
+    "feature_scale",
     "map_jobs",
     "plot_final_bars",
     "plot_learning_curves",

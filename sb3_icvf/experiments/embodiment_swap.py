@@ -40,6 +40,7 @@ from sb3_icvf.experiments.common import (
     plot_final_bars,
     plot_learning_curves,
     read_metrics,
+    ridge_r2,
     sections_from_dict,
     summary_entries,
     train_offline_unit,
@@ -519,16 +520,9 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     for arm, path in ckpts.items():
         feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
     out: dict[str, float] = {}
-    for fname, x in feats.items():
-        x = np.asarray(x, dtype=np.float64)
-        mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
-        x = (x - mu) / sd
-        design = np.c_[x, np.ones(len(x))]
-        for tname, y in targets.items():
-            a = design[~test]
-            coef = np.linalg.solve(a.T @ a + 1.0 * np.eye(a.shape[1]), a.T @ y[~test])
-            resid = design[test] @ coef - y[test]  # R^2 per target column, averaged over columns
-            out[f"{fname}_{tname}_r2"] = float(np.mean(1.0 - resid.var(axis=0) / y[test].var(axis=0)))
+    for fname, x in feats.items():  # R^2 per target column, averaged over columns
+        for tname, r2 in ridge_r2(x, targets, test, lam=1.0).items():
+            out[f"{fname}_{tname}_r2"] = r2
     return out
 
 

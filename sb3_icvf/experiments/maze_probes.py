@@ -21,6 +21,7 @@ import numpy as np
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.experiments import maze as mx
+from sb3_icvf.experiments.common import feature_scale
 
 #: State slots read back by the decoder (D4RL's flat layouts: ant qpos 15 + qvel 14; point x, y, vx, vy).
 DECODE_GROUPS: dict[str, dict[str, slice]] = {
@@ -60,7 +61,7 @@ def value_probe(
     x = th.as_tensor(obs, dtype=th.float32).requires_grad_(True)
     f = feat(x)
     fd = f.detach().double().numpy()
-    mu, sd = fd[~test].mean(0), fd[~test].std(0) + 1e-6
+    mu, sd = feature_scale(fd[~test])
     design = np.c_[(fd - mu) / sd, np.ones(len(fd))]
     a = design[~test]
     gram = a.T @ a + lam * len(a) * np.eye(a.shape[1])
@@ -103,8 +104,8 @@ def decode_probe(feats: np.ndarray, obs: np.ndarray, test: np.ndarray, body: str
     from torch import nn
 
     th.manual_seed(seed)
-    f = th.as_tensor(feats, dtype=th.float32)
-    f = (f - f[~test].mean(0)) / (f[~test].std(0) + 1e-6)
+    mu, sd = feature_scale(np.asarray(feats, dtype=np.float64)[~test])
+    f = th.as_tensor((feats - mu) / sd, dtype=th.float32)
     y = th.as_tensor(obs, dtype=th.float32)
     ymu, ysd = y[~test].mean(0), y[~test].std(0) + 1e-6
     yn = (y - ymu) / ysd
