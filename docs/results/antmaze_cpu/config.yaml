@@ -1,7 +1,6 @@
 name: antmaze_cpu
 datasets:
 - antmaze-medium-diverse
-- antmaze-large-diverse
 seeds:
 - 0
 - 1
@@ -22,11 +21,18 @@ pretrain:
   per_seed: false
 downstream:
   transitions: 250000
-  steps: 15000
-  eval_interval: 5000
+  steps: 30000
+  eval_interval: 10000
   eval_episodes: 50
   eval_seed: 10000000
-  goal_cells: {}
+  eval_deterministic: true
+  goal_cells:
+    Medium:
+    - 3
+    - 3
+    Large:
+    - 3
+    - 3
   start_cell:
   - 1
   - 1
@@ -44,5 +50,5 @@ cache_dir: results/cache/maze
 workers: 2
 code:
   data: 97d35fa2ca66
-  pretrain: b72c3f50986a
-  downstream: 8f41cbefbf71
+  pretrain: 275f3d7e9190
+  downstream: c6723f6f8c17

@@ -1,0 +1,48 @@
+name: antmaze_cpu
+datasets:
+- antmaze-medium-diverse
+- antmaze-large-diverse
+seeds:
+- 0
+- 1
+- 2
+arms:
+- none
+- icvf
+- oracle
+data:
+  transitions: 1000000
+  episode_steps: 1000
+  seed: 0
+  collect: {}
+pretrain:
+  preset: state
+  steps: 10000
+  icvf: {}
+  per_seed: false
+downstream:
+  transitions: 250000
+  steps: 15000
+  eval_interval: 5000
+  eval_episodes: 50
+  eval_seed: 10000000
+  goal_cells: {}
+  start_cell:
+  - 1
+  - 1
+  mode: regularised
+  placement: v_only
+  alpha: 100.0
+  net_arch:
+  - 256
+  - 256
+  iql:
+    expectile: 0.9
+    temperature: 10.0
+  arm_settings: {}
+cache_dir: results/cache/maze
+workers: 2
+code:
+  data: 97d35fa2ca66
+  pretrain: b72c3f50986a
+  downstream: 8f41cbefbf71
