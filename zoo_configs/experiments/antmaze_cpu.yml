@@ -11,6 +11,9 @@
 #   IQL 6 regularised units (alpha 100)        ~ 14,000 core-s
 # That is about 4 h on 2 cores, over the 2.5 h aim: the step count cannot shrink without losing the
 # headroom above (at 20k steps the oracle scored 0.05). One dataset (--set datasets=[...]) is ~2 h.
+# Measured: the medium-diverse half took 7,507 s (docs/results/antmaze_cpu). On large-diverse, 30k steps is too few:
+# a scout on seed 100 gave the oracle 0.05 and none 0.00 at 30k, and 0.25 and 0.15 at 50k
+# (docs/results/antmaze_large_scout). Run that half with --set downstream.steps=50000.
 name: antmaze_cpu
 datasets: [antmaze-medium-diverse, antmaze-large-diverse]
 seeds: [0, 1, 2]

@@ -1,0 +1,51 @@
+name: antmaze_large_goal33_scout50k
+datasets:
+- antmaze-large-diverse
+seeds:
+- 100
+arms:
+- none
+- oracle
+data:
+  transitions: 1000000
+  episode_steps: 1000
+  seed: 0
+  collect: {}
+pretrain:
+  preset: state
+  steps: 10000
+  icvf: {}
+  per_seed: false
+downstream:
+  transitions: 250000
+  steps: 50000
+  eval_interval: 10000
+  eval_episodes: 20
+  eval_seed: 20000000
+  eval_deterministic: true
+  goal_cells:
+    Medium:
+    - 3
+    - 3
+    Large:
+    - 3
+    - 3
+  start_cell:
+  - 1
+  - 1
+  mode: regularised
+  placement: v_only
+  alpha: 100.0
+  net_arch:
+  - 256
+  - 256
+  iql:
+    expectile: 0.9
+    temperature: 10.0
+  arm_settings: {}
+cache_dir: results/cache/maze
+workers: 2
+code:
+  data: 97d35fa2ca66
+  pretrain: 275f3d7e9190
+  downstream: c6723f6f8c17
