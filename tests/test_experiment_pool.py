@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_icvf.experiments.common import map_jobs
+from sb3_icvf.experiments.common import feature_scale, map_jobs, ridge_r2
+from sb3_icvf.experiments.maze_probes import decode_probe
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,8 +75,6 @@ def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
 
 
 def test_feature_scale_floors_dead_units() -> None:
-    from sb3_icvf.experiments.common import feature_scale
-
     rng = np.random.default_rng(0)
     train = np.c_[rng.normal(size=(500, 3)), np.zeros(500), 1e-5 * rng.normal(size=500)]
     mu, sd = feature_scale(train)
@@ -87,9 +86,6 @@ def test_feature_scale_floors_dead_units() -> None:
 
 def test_probes_survive_a_unit_dead_on_the_training_rows() -> None:
     """A ReLU unit at 0 on every training row and active on one held-out row must not wreck the probes."""
-    from sb3_icvf.experiments.common import ridge_r2
-    from sb3_icvf.experiments.maze_probes import decode_probe
-
     rng = np.random.default_rng(0)
     n = 2000
     live = rng.normal(size=(n, 4))

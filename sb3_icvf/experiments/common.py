@@ -361,8 +361,8 @@ def plot_final_bars(
 def feature_scale(train: np.ndarray, floor: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """Per-feature mean and std of the probes' training rows, the std floored at ``floor`` times the median.
 
-    A ReLU unit that is dead on the training rows (std 0, or 1e-4 where the median is 0.5) would be scaled
-    by 1e6 and turn one held-out activation into an input of 1e4-1e5, wrecking a probe fitted without it
+    A ReLU unit that is dead on the training rows (std 0, standardised as std + 1e-6) would be scaled by 1e6
+    and turn one held-out activation into an input of about 1e5, wrecking a probe fitted without it
     (an AntMaze-large decoder read x, y back with relative error 3.7); the floor keeps such units at the
     scale of the rest, and leaves every unit above it standardised as before.
     """
