@@ -60,6 +60,14 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
     cfg.seeds = [0, 7]
     with pytest.raises(FileNotFoundError, match="have not run yet"):
         mx.run_maze(cfg, out, log=lambda _: None, report_only=True)
+    # a run still going (or stopped) reports what has finished when asked, naming what has not
+    logs: list[str] = []
+    partial = mx.run_maze(cfg, out, log=logs.append, report_only=True, allow_missing=True)
+    assert "(n=1)" in partial["table"] and any("antmaze-umaze-diverse-none-s7.json" in m for m in logs)
+    assert partial["summary"]["antmaze-umaze-diverse/none/n_seeds"] == 1
+    cfg.seeds = [7]
+    with pytest.raises(FileNotFoundError, match="none has"):
+        mx.run_maze(cfg, out, log=lambda _: None, report_only=True, allow_missing=True)
 
 
 def test_labelled_data_relabel_terminates_at_the_goal(tmp_path: Path) -> None:
@@ -194,6 +202,29 @@ def test_comparison_methods_are_arms(tmp_path: Path) -> None:
         kw = mx.policy_kwargs_for(cfg, "antmaze-umaze-diverse", arm, 0)
         assert kw["features_extractor_kwargs"]["spec"]["method"] == arm
     assert mx.arm_setting(cfg.downstream, "icvf")["alpha"] == 100.0
+
+
+def test_maze_steps_set_each_maze_apart_and_keep_unit_keys(tmp_path: Path) -> None:
+    base = _smoke(tmp_path).to_dict()
+    per_maze = mx.MazeConfig.from_dict({**base, "downstream": {**base["downstream"], "maze_steps": {"UMaze": 70}}})
+    flat = mx.MazeConfig.from_dict({**base, "downstream": {**base["downstream"], "steps": 70}})
+    assert mx.arm_setting(per_maze.downstream, "none", "UMaze")["steps"] == 70
+    assert mx.arm_setting(per_maze.downstream, "none", "Large")["steps"] == base["downstream"]["steps"]
+    # a unit trained for 70 steps is the same unit whichever way the config said 70
+    for arm in ("none", "icvf"):
+        assert mx.unit_key(per_maze, "antmaze-umaze-diverse", arm, 0) == mx.unit_key(flat, "antmaze-umaze-diverse", arm, 0)
+    assert mx.unit_key(per_maze, "antmaze-umaze-diverse", "none", 0) != mx.unit_key(
+        mx.MazeConfig.from_dict(base), "antmaze-umaze-diverse", "none", 0)
+    assert "IQL 70 steps" in mx.summarise(per_maze, [])[1]
+    two = mx.MazeConfig.from_dict({**per_maze.to_dict(), "datasets": ["antmaze-umaze-diverse", "antmaze-large-diverse"]})
+    assert f"antmaze-large-diverse: {base['downstream']['steps']}" in mx.summarise(two, [])[1]
+    # an arm's own steps win over its maze's
+    arm_first = {**base["downstream"], "maze_steps": {"UMaze": 70}, "arm_settings": {"none": {"steps": 9}}}
+    assert mx.arm_setting(mx.DownstreamConfig(**arm_first), "none", "UMaze")["steps"] == 9
+    with pytest.raises(ValueError, match="maze of downstream.maze_steps"):
+        mx.DownstreamConfig(maze_steps={"Huge": 10})
+    with pytest.raises(ValueError, match="positive integer"):
+        mx.DownstreamConfig(maze_steps={"Large": 0})
 
 
 def test_goal_cells_away_counts_cells_of_the_shortest_path() -> None:

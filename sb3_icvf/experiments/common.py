@@ -37,10 +37,11 @@ class PretrainConfig:
 
 def run_experiment_script(
     argv: list[str] | None, doc: str, config_cls: Any, run: Callable[..., dict[str, Any]], outputs: str,
-    *, report_only: bool = False, json_key: str | None = None,
+    *, report_only: bool = False, allow_missing: bool = False, json_key: str | None = None,
 ) -> int:
-    """The thin scripts' shared entry: ``--config``, ``--out``, ``--workers``, ``--set`` (and ``--report-only``;
-    with ``json_key``, ``--json PATH`` also writes that entry of the run's result, e.g. its probes)."""
+    """The thin scripts' shared entry: ``--config``, ``--out``, ``--workers``, ``--set`` (and ``--report-only``,
+    with ``allow_missing`` also ``--allow-missing``; with ``json_key``, ``--json PATH`` also writes that entry
+    of the run's result, e.g. its probes)."""
     import argparse
 
     import yaml
@@ -52,6 +53,9 @@ def run_experiment_script(
     if report_only:
         parser.add_argument("--report-only", action="store_true",
                             help="rebuild the report from the finished units in OUT/runs (no training)")
+    if report_only and allow_missing:
+        parser.add_argument("--allow-missing", action="store_true",
+                            help="with --report-only: report the units that have finished, listing the others")
     if json_key:
         parser.add_argument("--json", default=None, metavar="PATH", help=f"also write the run's {json_key} here")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
@@ -67,6 +71,10 @@ def run_experiment_script(
         cfg.workers = args.workers
     out = args.out or f"results/{cfg.name}"
     kwargs = {"report_only": True} if getattr(args, "report_only", False) else {}
+    if getattr(args, "allow_missing", False):
+        if not kwargs:
+            parser.error("--allow-missing needs --report-only")
+        kwargs["allow_missing"] = True
     result = run(cfg, out, **kwargs)
     if json_key and args.json:
         write_json(Path(args.json), result[json_key])

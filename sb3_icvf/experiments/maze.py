@@ -162,6 +162,9 @@ class DownstreamConfig:
     net_arch: list = field(default_factory=lambda: [256, 256])
     iql: dict = field(default_factory=lambda: {"expectile": 0.9, "temperature": 10.0})
     arm_settings: dict = field(default_factory=dict)  # per arm: mode / placement / alpha / steps
+    #: per maze (UMaze, Medium, Large), overriding ``steps``: a larger maze needs more IQL steps for its value to
+    #: reach the start, and one run should still cover every dataset (an arm's own ``steps`` wins over both)
+    maze_steps: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         choice(self.mode, MODES, "mode")
@@ -176,6 +179,10 @@ class DownstreamConfig:
                 choice(over["placement"], PLACEMENTS, f"placement of {arm}")
         if int(self.steps) <= 0 or int(self.eval_interval) <= 0 or int(self.eval_episodes) <= 0:
             raise ValueError("downstream.steps, eval_interval and eval_episodes must be positive")
+        for maze, steps in self.maze_steps.items():
+            choice(maze, list(GOAL_CELLS), "maze of downstream.maze_steps")
+            if not isinstance(steps, int) or steps <= 0:
+                raise ValueError(f"downstream.maze_steps[{maze!r}] must be a positive integer, got {steps!r}")
         if int(self.transitions) < 2:
             raise ValueError(f"downstream.transitions must be >= 2, got {self.transitions}")
         if not isinstance(self.eval_deterministic, bool):
@@ -403,16 +410,18 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
 
 
 # ----------------------------------------------------------------------------------- downstream
-def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
-    """The arm's mode, placement, alpha and steps: its ``arm_settings`` over the section's defaults (a
-    comparison method's alpha defaults to the paper's AntMaze value for it)."""
+def arm_setting(cfg: DownstreamConfig, arm: str, maze: str | None = None) -> dict[str, Any]:
+    """The arm's mode, placement, alpha and steps on ``maze``: its ``arm_settings`` over the maze's
+    ``maze_steps`` over the section's defaults (a comparison method's alpha defaults to the paper's AntMaze
+    value for it)."""
     from sb3_icvf.baselines import PAPER_ALPHA
 
     over = cfg.arm_settings.get(arm, {})
     method = ARMS[arm].method
     alpha = cfg.alpha if method == "icvf" else PAPER_ALPHA[method]["antmaze"]
+    steps = over.get("steps", cfg.maze_steps.get(maze, cfg.steps) if maze is not None else cfg.steps)
     return {"mode": over.get("mode", cfg.mode), "placement": over.get("placement", cfg.placement),
-            "alpha": float(over.get("alpha", alpha)), "steps": int(over.get("steps", cfg.steps))}
+            "alpha": float(over.get("alpha", alpha)), "steps": int(steps)}
 
 
 def make_eval_env(cfg: MazeConfig, task: MazeTask) -> Any:
@@ -480,7 +489,12 @@ def unit_path(out: Path, name: str, arm: str, seed: int) -> Path:
 
 def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
     ckpt = pretrain_path(cfg, name, arm, seed).name if ARMS[arm].representation is not None else None
-    d = dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)}
+    setting = arm_setting(cfg.downstream, arm, TASKS[name].maze)
+    # the key holds the steps this unit trains, not the table they came from: a unit of a run with
+    # ``steps: 50000`` is the same unit as one of ``maze_steps: {Large: 50000}`` and is reused
+    d = dataclasses.asdict(cfg.downstream)
+    d.pop("maze_steps")
+    d |= {"steps": cfg.downstream.maze_steps.get(TASKS[name].maze, cfg.downstream.steps), "arm_settings": setting}
     return config_key({
         "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
         "seed": seed, "code": stage_code(cfg, "downstream"),
@@ -495,7 +509,7 @@ def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[s
     arch = [int(h) for h in cfg.downstream.net_arch]
     if ARMS[arm].representation is None:
         return {"net_arch": arch}
-    setting = arm_setting(cfg.downstream, arm)
+    setting = arm_setting(cfg.downstream, arm, TASKS[name].maze)
     ckpt = pretrain_path(cfg, name, arm, seed)
     depth = len(load_pretrainer(ckpt, device="cpu").config.hidden_dims)
     # phi(s) takes the place of V's first `depth` layers: V = head(phi(s)) keeps V's depth
@@ -522,7 +536,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
     env = make_eval_env(cfg, task)
     data = labelled_data(cfg, name, arm, seed)
     data.check_spaces(env)
-    setting = arm_setting(cfg.downstream, arm)
+    setting = arm_setting(cfg.downstream, arm, task.maze)
     extra: dict[str, Any] = {}
     if ARMS[arm].representation is not None and setting["mode"] == "regularised":
         extra = {"passive_dataset": load_dataset(cfg, name).passive(), "representation_alpha": setting["alpha"]}
@@ -551,6 +565,14 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
 
 
 # ----------------------------------------------------------------------------------- report
+def iql_steps(cfg: MazeConfig) -> str:
+    """The IQL step count for the report: one number, or one per dataset where ``maze_steps`` sets them apart."""
+    per = {n: cfg.downstream.maze_steps.get(TASKS[n].maze, cfg.downstream.steps) for n in cfg.datasets}
+    if len(set(per.values())) == 1:
+        return str(next(iter(per.values())))
+    return "(" + ", ".join(f"{n}: {v}" for n, v in per.items()) + ")"
+
+
 def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str, float], str]:
     """``summary.json`` entries and the Table-3 layout: arms as rows, datasets as columns."""
     summary: dict[str, float] = {}
@@ -566,7 +588,8 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
                 continue
             entries = summary_entries(name, arm, [r["final"] for r in units])
             summary.update(entries)
-            cells.append(f"{entries[f'{name}/{arm}/mean']:.2f} +- {entries[f'{name}/{arm}/std']:.2f}")
+            short = f" (n={len(units)})" if len(units) < len(cfg.seeds) else ""  # a report with units missing
+            cells.append(f"{entries[f'{name}/{arm}/mean']:.2f} +- {entries[f'{name}/{arm}/std']:.2f}{short}")
             # the area under the learning curve: how fast an arm gets there, where finals saturate
             aucs = [float(np.mean([row["success"] for row in r["rows"]])) for r in units]
             summary[f"{name}/{arm}/curve_mean"] = float(np.mean(aucs))
@@ -580,7 +603,7 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
         lines.append(f"| {arm} | " + " | ".join(cells) + " | " + " | ".join(curve_cells) + " |")
     note = (f"\nFinal success rate (mean +- std over seeds {cfg.seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
             f"episodes from cell {list(cfg.downstream.start_cell)}; pre-training {cfg.pretrain.steps} steps, "
-            f"IQL {cfg.downstream.steps} steps on {cfg.downstream.transitions} labelled transitions "
+            f"IQL {iql_steps(cfg)} steps on {cfg.downstream.transitions} labelled transitions "
             f"(oracle: all {cfg.data.transitions}).\n")
     dist_lines = []
     if any(f"{n}/{a}/final_goal_cells" in summary for n in cfg.datasets for a in cfg.arms):
@@ -597,8 +620,11 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
     return summary, "\n".join(lines) + "\n" + note + "\n".join(dist_lines) + ("\n" if dist_lines else "")
 
 
-def finished_units(cfg: MazeConfig, out: Path) -> list[dict[str, Any]]:
-    """The finished units of ``out/runs`` for the config's datasets, arms and seeds, whatever their keys."""
+def finished_units(cfg: MazeConfig, out: Path, *, allow_missing: bool = False,
+                   log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """The finished units of ``out/runs`` for the config's datasets, arms and seeds, whatever their keys;
+    with ``allow_missing``, those that have run (the missing ones are logged, and the table gives each
+    cell's n) rather than an error."""
     found, missing = [], []
     for s in cfg.seeds:
         for n in cfg.datasets:
@@ -608,23 +634,28 @@ def finished_units(cfg: MazeConfig, out: Path) -> list[dict[str, Any]]:
                     found.append(json.loads(path.read_text()))
                 else:
                     missing.append(path.name)
+    if missing and not (allow_missing and found):
+        raise FileNotFoundError(f"report_only: {len(missing)} units have not run yet in {out / 'runs'}: {missing[:5]}"
+                                + ("" if found else " (none has)"))
     if missing:
-        raise FileNotFoundError(f"report_only: {len(missing)} units have not run yet in {out / 'runs'}: {missing[:5]}")
+        log(f"[report] {len(missing)} units have not run yet and are left out: {', '.join(missing)}")
     return found
 
 
 def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = print, *,
-             report_only: bool = False) -> dict[str, Any]:
+             report_only: bool = False, allow_missing: bool = False) -> dict[str, Any]:
     """Run every stage (reusing cached ones) and write the results folder; returns the summary.
 
     ``report_only`` rebuilds the report from the finished units in ``out/runs`` without checking their
-    cache keys (after a code change elsewhere that would otherwise retrain them)."""
+    cache keys (after a code change elsewhere that would otherwise retrain them); with ``allow_missing``
+    also from a run that has not finished every unit yet."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg_dict = cfg.to_dict()
     t0 = time.perf_counter()
     if report_only:
-        return _report(cfg, out, finished_units(cfg, out), t0, log, report_only=True)
+        return _report(cfg, out, finished_units(cfg, out, allow_missing=allow_missing, log=log), t0, log,
+                       report_only=True)
     cfg_dict = freeze_code(cfg).to_dict()
     with atomic_write(out / "config.yaml") as f:
         f.write(yaml.safe_dump(cfg_dict, sort_keys=False).encode())
