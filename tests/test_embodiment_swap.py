@@ -202,7 +202,8 @@ def test_a_stopped_unit_resumes_from_its_last_evaluation(tmp_path: Path, monkeyp
     monkeypatch.setattr(es, "evaluate", real)
     result = es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
     assert [r["step"] for r in result["rows"]] == [20, 40]
-    assert not list((tmp_path / "cache" / "iql").glob("*.zip"))  # removed once the unit finished
+    # the partial checkpoint is removed once the unit finished; the final model is kept
+    assert [p.name.endswith(".final.zip") for p in (tmp_path / "cache" / "iql").glob("*.zip")] == [True]
 
 
 def test_comparison_methods_run_as_arms(tmp_path: Path) -> None:

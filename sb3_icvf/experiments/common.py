@@ -176,6 +176,11 @@ def map_jobs(fn: Callable, jobs: list[tuple], workers: int) -> list[Any]:
         return list(pool.map(fn, *zip(*jobs, strict=True)))
 
 
+def final_model_path(partial: Path) -> Path:
+    """Where :func:`train_offline_unit` keeps a finished unit's model: beside its partial zip, ``*.final.zip``."""
+    return partial.with_name(partial.stem + ".final.zip")
+
+
 def train_offline_unit(
     *,
     key: str,
@@ -190,7 +195,8 @@ def train_offline_unit(
     """Train an SB3 offline learner for ``steps`` gradient steps, evaluating every ``eval_interval``.
 
     The model is saved atomically to ``partial`` (a .zip, with the rows beside it as .json) at every
-    evaluation, so a stopped unit resumes from its last one (``resume(partial)`` reloads it). Returns
+    evaluation, so a stopped unit resumes from its last one (``resume(partial)`` reloads it); the finished
+    model is kept at :func:`final_model_path` and the partial files removed. Returns
     the evaluation rows: ``row`` plus ``step``, the metrics ``evaluate(model)`` returns and ``seconds``.
     """
     from stable_baselines3.common.callbacks import BaseCallback
@@ -225,6 +231,11 @@ def train_offline_unit(
         model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
     if not rows or rows[-1]["step"] != steps:
         record(model)
+    final = final_model_path(partial)  # kept for probes and diagnoses of a finished unit (``Algo.load``)
+    tmp = final.with_name(final.stem + ".tmp.zip")
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    model.save(tmp)
+    os.replace(tmp, final)
     partial.unlink(missing_ok=True)
     partial_rows.unlink(missing_ok=True)
     return rows

@@ -13,7 +13,9 @@
 # headroom above (at 20k steps the oracle scored 0.05). One dataset (--set datasets=[...]) is ~2 h.
 # Measured: the medium-diverse half took 7,507 s (docs/results/antmaze_cpu). On large-diverse, 30k steps is too few:
 # a scout on seed 100 gave the oracle 0.05 and none 0.00 at 30k, and 0.25 and 0.15 at 50k
-# (docs/results/antmaze_large_scout). Run that half with --set downstream.steps=50000.
+# (docs/results/antmaze_large_scout), so IQL runs 50k steps there (downstream.maze_steps), about 1.7x the
+# medium half's unit time. One dataset at a time: --set "datasets=[antmaze-large-diverse]"; a unit keeps the
+# same cache key whether its steps came from steps or maze_steps.
 name: antmaze_cpu
 datasets: [antmaze-medium-diverse, antmaze-large-diverse]
 seeds: [0, 1, 2]
@@ -26,6 +28,7 @@ downstream:
   eval_interval: 10000
   eval_episodes: 50
   goal_cells: {Medium: [3, 3], Large: [3, 3]}
+  maze_steps: {Large: 50000}
   mode: regularised
   placement: v_only
   alpha: 100.0

@@ -1,15 +1,11 @@
-name: pointmaze_cpu
+name: pointmaze_large_scout
 datasets:
-- pointmaze-umaze
+- pointmaze-large
 seeds:
-- 0
-- 1
-- 2
+- 100
+- 101
 arms:
 - none
-- icvf
-- icvf_no_intent
-- icvf_monolithic
 - oracle
 data:
   transitions: 1000000
@@ -23,11 +19,15 @@ pretrain:
   per_seed: false
 downstream:
   transitions: 250000
-  steps: 5000
-  eval_interval: 1000
-  eval_episodes: 50
-  eval_seed: 10000000
-  goal_cells: {}
+  steps: 10000
+  eval_interval: 2000
+  eval_episodes: 20
+  eval_seed: 20000000
+  eval_deterministic: true
+  goal_cells:
+    Large:
+    - 3
+    - 3
   start_cell:
   - 1
   - 1
@@ -42,8 +42,8 @@ downstream:
     temperature: 10.0
   arm_settings: {}
 cache_dir: results/cache/maze
-workers: 2
+workers: 1
 code:
   data: 97d35fa2ca66
-  pretrain: ed5d39a35075
-  downstream: 8f41cbefbf71
+  pretrain: 275f3d7e9190
+  downstream: c6723f6f8c17
