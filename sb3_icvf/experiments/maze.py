@@ -601,7 +601,8 @@ def summarise(cfg: MazeConfig, results: list[dict[str, Any]]) -> tuple[dict[str,
                     summary[f"{name}/{arm}/{key}"] = float(np.mean(vals))
                     summary[f"{name}/{arm}/{key}_std"] = float(np.std(vals))
         lines.append(f"| {arm} | " + " | ".join(cells) + " | " + " | ".join(curve_cells) + " |")
-    note = (f"\nFinal success rate (mean +- std over seeds {cfg.seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
+    seeds = sorted({r["seed"] for r in results}) or cfg.seeds  # a partial report names the seeds it holds
+    note = (f"\nFinal success rate (mean +- std over seeds {seeds}) at the goal cell, {cfg.downstream.eval_episodes} "
             f"episodes from cell {list(cfg.downstream.start_cell)}; pre-training {cfg.pretrain.steps} steps, "
             f"IQL {iql_steps(cfg)} steps on {cfg.downstream.transitions} labelled transitions "
             f"(oracle: all {cfg.data.transitions}).\n")
