@@ -15,7 +15,8 @@
 # a scout on seed 100 gave the oracle 0.05 and none 0.00 at 30k, and 0.25 and 0.15 at 50k
 # (docs/results/antmaze_large_scout), so IQL runs 50k steps there (downstream.maze_steps), about 1.7x the
 # medium half's unit time. One dataset at a time: --set "datasets=[antmaze-large-diverse]"; a unit keeps the
-# same cache key whether its steps came from steps or maze_steps.
+# same cache key whether its steps came from steps or maze_steps. Measured: the large half's seeds 0-1 took
+# 7,571 s on 2 cores (a regularised unit ~4,900 s, a plain one ~1,300 s), so its 3 seeds need ~3 h.
 name: antmaze_cpu
 datasets: [antmaze-medium-diverse, antmaze-large-diverse]
 seeds: [0, 1, 2]

@@ -1,6 +1,7 @@
 name: antmaze_cpu
 datasets:
 - antmaze-medium-diverse
+- antmaze-large-diverse
 seeds:
 - 0
 - 1
@@ -46,6 +47,8 @@ downstream:
     expectile: 0.9
     temperature: 10.0
   arm_settings: {}
+  maze_steps:
+    Large: 50000
 cache_dir: results/cache/maze
 workers: 2
 code:
