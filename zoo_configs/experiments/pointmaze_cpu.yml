@@ -5,7 +5,8 @@
 # 0.88 +- 0.12, both first at 6k steps; a goal 7 cells away, (3, 6), gave seed 100's none 1.00 at 12k steps and
 # its oracle 0.05, so a farther goal does not give the oracle headroom either.
 # Rates on this 2-core class with other jobs beside it: one plain 10k-step unit ~200 s, collect 1M ~110 s,
-# pre-train 5k steps ~200 s; 6 plain units + 3 regularised ones, about 30-40 min on 2 cores.
+# pre-train 5k steps ~270 s; measured: 4,814 s of unit time (plain 250-380 s, regularised 860-1,220 s), so
+# about 45 min on 2 cores.
 name: pointmaze_cpu
 datasets: [pointmaze-large]
 seeds: [0, 1, 2]
@@ -19,4 +20,4 @@ downstream:
   eval_episodes: 50
   goal_cells: {Large: [3, 3]}
 cache_dir: results/cache/maze
-workers: 1
+workers: 2
