@@ -232,6 +232,8 @@ def test_maze_steps_set_each_maze_apart_and_keep_unit_keys(tmp_path: Path) -> No
         mx.DownstreamConfig(maze_steps={"Huge": 10})
     with pytest.raises(ValueError, match="positive integer"):
         mx.DownstreamConfig(maze_steps={"Large": 0})
+    with pytest.raises(ValueError, match="positive integer"):
+        mx.DownstreamConfig(maze_steps={"Large": True})  # YAML's `true` is not a step count
 
 
 def test_goal_cells_away_counts_cells_of_the_shortest_path() -> None:

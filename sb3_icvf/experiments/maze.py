@@ -181,7 +181,7 @@ class DownstreamConfig:
             raise ValueError("downstream.steps, eval_interval and eval_episodes must be positive")
         for maze, steps in self.maze_steps.items():
             choice(maze, list(GOAL_CELLS), "maze of downstream.maze_steps")
-            if not isinstance(steps, int) or steps <= 0:
+            if isinstance(steps, bool) or not isinstance(steps, int) or steps <= 0:
                 raise ValueError(f"downstream.maze_steps[{maze!r}] must be a positive integer, got {steps!r}")
         if int(self.transitions) < 2:
             raise ValueError(f"downstream.transitions must be >= 2, got {self.transitions}")
