@@ -65,6 +65,14 @@ def test_cache_keys_follow_the_config(tmp_path: Path) -> None:
     assert es.unit_key(cfg, "none", 0) != es.unit_key(cfg, "none", 1)
     other.pretrain.steps += 1
     assert es.pretrain_path(cfg, "icvf_same", 0) != es.pretrain_path(other, "icvf_same", 0)
+    # pretrain.seed picks which run serves a subset of seeds; a run's key holds only its own seed, so
+    # checkpoints made before the key existed stay valid
+    pinned = _smoke(tmp_path)
+    pinned.seeds, pinned.pretrain.per_seed, pinned.pretrain.seed = [1], False, 0
+    unpinned = _smoke(tmp_path)
+    unpinned.seeds, unpinned.pretrain.per_seed = [0, 1], False
+    assert es.pretrain_path(pinned, "icvf_same", 1) == es.pretrain_path(unpinned, "icvf_same", 1)
+    assert es.pretrain_key(pinned, "icvf_same", 0) == es.pretrain_key(unpinned, "icvf_same", 0)
     spec = es.collect_specs(cfg.data, "Gripper")[0]
     changed = dict(spec, noise_std=0.5)
     assert es.data_path(tmp_path, spec) != es.data_path(tmp_path, changed)

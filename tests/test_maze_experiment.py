@@ -295,3 +295,21 @@ def test_actor_probe_reports_weights_and_the_walk(tmp_path: Path, capsys: pytest
     assert "unknown arm 'rlv_giant'" in capsys.readouterr().err
     assert script.main(["--config", str(config), "--model", str(path), "--dataset", "antmaze-giant"]) == 2
     assert "unknown dataset 'antmaze-giant'" in capsys.readouterr().err
+
+
+def test_pretrain_seed_lets_a_subset_of_seeds_share_the_whole_runs_icvf() -> None:
+    whole = mx.MazeConfig.from_dict({"datasets": ["antmaze-umaze-diverse"], "seeds": [0, 1, 2],
+                                     "pretrain": {"per_seed": False}})
+    path = mx.pretrain_path(whole, "antmaze-umaze-diverse", "icvf", 2)
+    assert path == mx.pretrain_path(whole, "antmaze-umaze-diverse", "icvf", 0)  # one shared pre-training
+    assert whole.pretrain.run_seeds(whole.seeds) == [0]
+    subset = mx.MazeConfig.from_dict({**whole.to_dict(), "seeds": [2]})
+    assert mx.pretrain_path(subset, "antmaze-umaze-diverse", "icvf", 2) != path  # the pitfall: its own seed 2
+    pinned = mx.MazeConfig.from_dict({**subset.to_dict(), "pretrain": {"per_seed": False, "seed": 0}})
+    assert mx.pretrain_path(pinned, "antmaze-umaze-diverse", "icvf", 2) == path
+    assert pinned.pretrain.run_seeds(pinned.seeds) == [0]
+    per_seed = mx.MazeConfig.from_dict({**whole.to_dict(), "pretrain": {"per_seed": True, "seed": 5}})
+    assert per_seed.pretrain.run_seeds([0, 1]) == [0, 1]  # per_seed: every seed pre-trains its own
+    for bad in ("0", True, 1.5):
+        with pytest.raises(ValueError, match="pretrain.seed"):
+            mx.MazeConfig.from_dict({"pretrain": {"seed": bad}})

@@ -158,17 +158,6 @@ class PretrainConfig(_PretrainConfig):
     steps: int = 50_000
     shared: dict = field(default_factory=dict)
     per_seed: bool = False
-    seed: int | None = None  # with per_seed false, the one pre-training's seed (None: the first downstream seed)
-
-    def __post_init__(self) -> None:
-        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
-            raise ValueError(f"pretrain.seed must be an int or null, got {self.seed!r}")
-
-    def run_seed(self, seed: int, seeds: list[int]) -> int:
-        """The pre-training seed that serves downstream ``seed``: its own, or the one shared run's."""
-        if self.per_seed:
-            return int(seed)
-        return int(seeds[0] if self.seed is None else self.seed)
 
 
 @dataclass

@@ -32,7 +32,25 @@ class PretrainConfig:
     preset: str = "state"
     steps: int = 20_000
     icvf: dict = field(default_factory=dict)
-    per_seed: bool = True  # one pre-training per downstream seed (else seed 0's serves every seed)
+    per_seed: bool = True  # one pre-training per downstream seed (else one run's serves every seed)
+    seed: int | None = None  # with per_seed false, the one pre-training's seed (None: the first downstream seed)
+
+    def __post_init__(self) -> None:
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
+            raise ValueError(f"pretrain.seed must be an int or null, got {self.seed!r}")
+
+    def run_seed(self, seed: int, seeds: list[int]) -> int:
+        """The pre-training seed that serves downstream ``seed``: its own, or the one shared run's.
+
+        Name ``seed`` to run a subset of a config's seeds (``--set seeds=[2]``) against the shared checkpoint
+        of the whole run; without it, the subset's first seed would pre-train a second one."""
+        if self.per_seed:
+            return int(seed)
+        return int(seeds[0] if self.seed is None else self.seed)
+
+    def run_seeds(self, seeds: list[int]) -> list[int]:
+        """The pre-training seeds a run over downstream ``seeds`` needs, in order."""
+        return sorted({self.run_seed(s, seeds) for s in seeds})
 
 
 def run_experiment_script(

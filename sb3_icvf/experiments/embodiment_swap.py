@@ -295,14 +295,15 @@ def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     specs = [s for body in spec.passive or () for s in collect_specs(cfg.data, body)]
     return _key({
         "data": [data_path(Path("."), s).name for s in specs],
-        "pretrain": dataclasses.asdict(cfg.pretrain) | {"per_seed": None},
+        # per_seed and seed only pick which runs exist: a run's own seed is below
+        "pretrain": {k: v for k, v in dataclasses.asdict(cfg.pretrain).items() if k != "seed"} | {"per_seed": None},
         "seed": seed, "code": code_version(*PRETRAIN_CODE),
         **({"method": spec.method} if spec.method != "icvf" else {}),
     })
 
 
 def pretrain_path(cfg: SwapConfig, arm: str, seed: int) -> Path:
-    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    seed = cfg.pretrain.run_seed(seed, cfg.seeds)
     name = ARMS[arm].pretrain_from or arm
     return Path(cfg.cache_dir) / "icvf" / f"{name}-s{seed}-{pretrain_key(cfg, arm, seed)}.pt"
 
@@ -315,7 +316,7 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
 
     th.set_num_threads(1)
     cfg = SwapConfig.from_dict(cfg_dict)
-    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    seed = cfg.pretrain.run_seed(seed, cfg.seeds)
     path = pretrain_path(cfg, arm, seed)
     done = path.with_suffix(".done")
     if done.exists():
@@ -630,7 +631,7 @@ def run_embodiment_swap(cfg: SwapConfig, out: str | Path, log: Callable[[str], N
     specs = [s for b in bodies for s in collect_specs(cfg.data, b)]
     log(f"[collect] {len(specs)} datasets ({', '.join(bodies)})")
     map_jobs(collect_one, [(Path(cfg.cache_dir), s) for s in specs], cfg.workers)
-    pre = [(a, s) for a in cfg.arms if pretrains(a) for s in (cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1])]
+    pre = [(a, s) for a in cfg.arms if pretrains(a) for s in cfg.pretrain.run_seeds(cfg.seeds)]
     pre = list({pretrain_path(cfg, a, s): (a, s) for a, s in pre}.values())  # variants share a pre-training
     log(f"[pretrain] {len(pre)} pre-training runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
     map_jobs(pretrain_one, [(cfg_dict, a, s) for a, s in pre], cfg.workers)
@@ -664,7 +665,7 @@ def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float
         names = [t for t in ("return", "debris_to_goal", "robot_xy", "heading", "debris_xy")
                  if any(k.endswith(f"_{t}_r2") for k in probes)]
         table += "\nLinear probes (held-out R^2, ridge on standardised features; Gripper data; seed-"
-        table += f"{cfg.seeds[0]} representations):\n\n| features | " + " | ".join(f"{t} R^2" for t in names) + " |\n"
+        table += f"{cfg.pretrain.run_seed(cfg.seeds[0], cfg.seeds)} representations):\n\n| features | " + " | ".join(f"{t} R^2" for t in names) + " |\n"
         table += "|---" * (len(names) + 1) + "|\n"
         for fname in dict.fromkeys(k[: -len("_return_r2")] for k in probes if k.endswith("_return_r2")):
             vals = [probes.get(f"{fname}_{t}_r2", float("nan")) for t in names]

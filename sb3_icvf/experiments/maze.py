@@ -379,7 +379,7 @@ def icvf_overrides(cfg: MazeConfig, arm: str) -> dict[str, Any]:
 
 
 def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
-    seed = seed if cfg.pretrain.per_seed else cfg.seeds[0]
+    seed = cfg.pretrain.run_seed(seed, cfg.seeds)
     key = config_key({
         "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
         "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": stage_code(cfg, "pretrain"),
@@ -663,7 +663,7 @@ def run_maze(cfg: MazeConfig, out: str | Path, log: Callable[[str], None] = prin
     log(f"[collect] {len(cfg.datasets)} datasets of {cfg.data.transitions} transitions")
     map_jobs(collect_one, [(cfg_dict, n) for n in cfg.datasets], cfg.workers)
     reps = [a for a in cfg.arms if ARMS[a].representation is not None]
-    seeds = cfg.seeds if cfg.pretrain.per_seed else cfg.seeds[:1]
+    seeds = cfg.pretrain.run_seeds(cfg.seeds)
     pre = [(cfg_dict, n, a, s) for n in cfg.datasets for a in reps for s in seeds]
     log(f"[pretrain] {len(pre)} ICVF runs of {cfg.pretrain.steps} steps ({time.perf_counter() - t0:.0f} s)")
     map_jobs(pretrain_one, pre, cfg.workers)

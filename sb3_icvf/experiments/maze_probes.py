@@ -163,7 +163,7 @@ def run_maze_probes(
     cfg: mx.MazeConfig, out: str | Path, *, goals: int = 10, states: int = 20_000, decode_steps: int = 3000,
     seed: int = 0, log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Probe every representation arm of ``cfg`` (seed ``cfg.seeds[0]``) on each dataset; write a table,
+    """Probe every representation arm of ``cfg`` (the first seed's, ``pretrain.seed`` if set) on each dataset; write a table,
     heatmaps and ``probes.json``; returns the probe values."""
     import torch as th
 
@@ -211,7 +211,7 @@ def run_maze_probes(
             if model is not None and kind != "random_init" and hasattr(model, "value"):
                 plot_vzz_heatmaps(model, obs, grid, out / f"vzz_{name}_{kind}.png", f"{name} {kind}: V(s, z, z)", seed=seed)
         cols = list(next(iter(table.values())))
-        lines += [f"\n{name} (seed-{cfg.seeds[0]} representations, {goals} goals, {len(obs)} states, a fifth held out)\n",
+        lines += [f"\n{name} (seed-{cfg.pretrain.run_seed(cfg.seeds[0], cfg.seeds)} representations, {goals} goals, {len(obs)} states, a fifth held out)\n",
                   "| features | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
         lines += [f"| {k} | " + " | ".join(f"{v[c]:.3f}" for c in cols) + " |" for k, v in table.items()]
     text = "\n".join(lines) + "\n"
