@@ -46,6 +46,8 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     assert runs["oracle-s0"]["labelled"] > cfg.downstream.transitions
     assert runs["icvf_cross_frozen-s0"]["setting"]["mode"] == "frozen"
     assert runs["icvf_cross-s0"]["setting"]["mode"] == "regularised"
+    assert runs["icvf_cross_raw-s0"]["setting"]["raw_state"] is True
+    assert "frozen, shared, [s, phi(s)]" in result["table"]
     # a second run recomputes nothing: the unit files and checkpoints stay as they were
     stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.pt")]}
     es.run_embodiment_swap(cfg, out, log=lambda _: None)
@@ -270,3 +272,23 @@ def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Pat
 def test_shipped_configs_parse(name: str) -> None:
     cfg = es.SwapConfig.from_yaml(SMOKE.parent / f"{name}.yml")
     assert cfg.arms and all(a in es.ARMS for a in cfg.arms)
+
+
+def test_raw_state_setting_is_checked_and_keeps_old_keys(tmp_path: Path) -> None:
+    cfg = _smoke(tmp_path)
+    before = es.unit_key(cfg, "icvf_cross", 0)
+    cfg.downstream.arm_settings["icvf_cross_raw"] = {"raw_state": True, "placement": "shared"}
+    assert es.unit_key(cfg, "icvf_cross", 0) == before  # another arm's setting leaves this unit's key alone
+    assert es.arm_setting(cfg.downstream, "icvf_cross_raw")["raw_state"] is True
+    assert "raw_state" not in es.arm_setting(cfg.downstream, "icvf_cross")
+    assert es.pretrain_path(cfg, "icvf_cross_raw", 0) == es.pretrain_path(cfg, "icvf_cross", 0)
+    assert es.unit_key(cfg, "icvf_cross_raw", 0) != es.unit_key(
+        es.SwapConfig.from_dict({**cfg.to_dict(), "downstream": {**cfg.to_dict()["downstream"], "arm_settings": {}}}),
+        "icvf_cross_raw", 0)
+    values = yaml.safe_load(SMOKE.read_text())
+    values["downstream"]["arm_settings"] = {"icvf_cross": {"raw_state": "yes"}}
+    with pytest.raises(ValueError, match="raw_state of icvf_cross"):
+        es.SwapConfig.from_dict(values)
+    values["downstream"]["arm_settings"] = {"icvf_cross": {"raw": True}}
+    with pytest.raises(ValueError, match="raw_state"):  # the valid keys are listed
+        es.SwapConfig.from_dict(values)

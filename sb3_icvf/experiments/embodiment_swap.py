@@ -57,6 +57,8 @@ TARGET = "Gripper"
 EMBODIMENTS = ("Gripper", "Shortstick", "Mediumstick", "Longstick")
 MODES = ("frozen", "finetuned", "regularised")
 PLACEMENTS = ("v_only", "shared")
+#: what ``downstream.arm_settings`` may set per arm; ``raw_state: true`` gives the heads [s, phi(s)] (State only)
+ARM_SETTING_KEYS = ("mode", "placement", "alpha", "steps", "raw_state")
 LEARNERS = ("iql", "bc", "rlv")
 #: Episode seeds of collected data: embodiment k, policy j start at DATA_SEED + 100_000 * (2 k + j).
 DATA_SEED_STRIDE = 100_000
@@ -91,6 +93,11 @@ ARMS: dict[str, ArmSpec] = {
         ("Shortstick", "Mediumstick", "Longstick"), "subsample", pretrain_from="icvf_cross",
         description="icvf_cross's checkpoint, meant for arm_settings such as {mode: frozen}",
     ),
+    # [s, phi(s)] variants: the raw state beside the representation, meant for {raw_state: true, placement: shared}
+    "icvf_cross_raw": ArmSpec(_STICKS, "subsample", pretrain_from="icvf_cross",
+                              description="icvf_cross's checkpoint, meant for arm_settings {raw_state: true}"),
+    "icvf_same_raw": ArmSpec(("Gripper",), "subsample", pretrain_from="icvf_same",
+                             description="icvf_same's checkpoint, meant for arm_settings {raw_state: true}"),
     # the paper's comparison methods on the same passive frames: other bodies (_cross) or the Gripper (_same)
     **{f"{m}_cross": ArmSpec(_STICKS, "subsample", method=m, description=f"{m} on the sticks' frames")
        for m in ("vip", "cpc", "curl", "apv")},
@@ -174,11 +181,11 @@ class DownstreamConfig:
         _choice(self.mode, MODES, "mode")
         _choice(self.placement, PLACEMENTS, "placement")
         for arm, over in self.arm_settings.items():
-            bad = sorted(set(over) - {"mode", "placement", "alpha", "steps"})
+            bad = sorted(set(over) - set(ARM_SETTING_KEYS))
             if bad:
-                raise ValueError(
-                    f"unknown arm_settings keys {bad} for {arm!r}; valid: ['alpha', 'mode', 'placement', 'steps']"
-                )
+                raise ValueError(f"unknown arm_settings keys {bad} for {arm!r}; valid: {sorted(ARM_SETTING_KEYS)}")
+            if not isinstance(over.get("raw_state", False), bool):
+                raise ValueError(f"raw_state of {arm} must be true or false, got {over['raw_state']!r}")
             if "mode" in over:
                 _choice(over["mode"], MODES, f"mode of {arm}")
             if "placement" in over:
@@ -344,6 +351,8 @@ def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
         "placement": over.get("placement", cfg.placement),
         "alpha": float(over.get("alpha", alpha)),
         "steps": int(over.get("steps", cfg.steps)),
+        # only when set, so the keys of units from before this setting existed stay as they were
+        **({"raw_state": True} if over.get("raw_state") else {}),
     }
 
 
@@ -398,6 +407,8 @@ def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
         "data": dataclasses.asdict(cfg.data), "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
         "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", *DATA_CODE),
         **({"rlv_code": code_version("sb3_icvf.rlv")} if ARMS[arm].learner == "rlv" else {}),
+        **({"concat_code": code_version("sb3_icvf.extractor_concat")}
+           if arm_setting(cfg.downstream, arm).get("raw_state") else {}),
     })
 
 
@@ -445,8 +456,14 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
     if pretrains(arm):
         ckpt = pretrain_path(cfg, arm, seed)
-        policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
-                                           share_features_extractor=setting["placement"] == "shared")
+        if setting.get("raw_state"):
+            if cfg.data.obs != "State":
+                raise ValueError(f"raw_state of {arm} needs State observations, got data.obs {cfg.data.obs!r}")
+            from sb3_icvf.extractor_concat import state_and_pretrained_policy_kwargs as make_kwargs
+        else:
+            make_kwargs = icvf_policy_kwargs
+        policy_kwargs = make_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
+                                    share_features_extractor=setting["placement"] == "shared")
         if setting["mode"] == "regularised":
             extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
@@ -588,6 +605,7 @@ def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[
         m, sd = summary[f"{TASK}/{arm}/mean"], summary[f"{TASK}/{arm}/std"]
         first = next(r for r in results if r["arm"] == arm)
         mode = f"{first['setting']['mode']}, {first['setting']['placement']}" if pretrains(arm) else "-"
+        mode += ", [s, phi(s)]" if first["setting"].get("raw_state") else ""
         if ARMS[arm].learner == "rlv":
             mode = f"RLV: + {first.get('relabelled', 0)} relabelled passive transitions"
         steps = first["setting"].get("steps", first["rows"][-1]["step"])

@@ -1,7 +1,7 @@
 # Smoke run of the embodiment swap (a test runs it; `make demo` runs it): every stage, tiny sizes.
 name: embodiment_swap_smoke
 seeds: [0, 1]
-arms: [none, icvf_same, icvf_cross, icvf_cross_frozen, oracle, bc_expert]
+arms: [none, icvf_same, icvf_cross, icvf_cross_frozen, icvf_cross_raw, oracle, bc_expert]
 cache_dir: results/cache/embodiment_swap
 workers: 1
 probe_episodes: 20
@@ -26,4 +26,5 @@ downstream:
   net_arch: {pi: [64, 64], qf: [64, 64], vf: [64, 64]}
   arm_settings:
     icvf_cross_frozen: {mode: frozen}
+    icvf_cross_raw: {mode: frozen, raw_state: true}   # every head reads [s, phi(s)]
     bc_expert: {steps: 600}
