@@ -70,3 +70,50 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
     if ra.shape != rb.shape:
         raise ValueError(f"arrays differ in size: {ra.shape} vs {rb.shape}")
     return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def mlp_probe_r2(
+    features: np.ndarray, targets: np.ndarray, test: np.ndarray, *, hidden: tuple[int, ...] = (256, 256),
+    steps: int = 5000, lr: float = 1e-3, batch_size: int = 256, standardize: bool = False, seed: int = 0,
+) -> float:
+    """Held-out R^2 of an MLP head (ReLU, Adam) fitted to ``targets`` from fixed ``features`` for ``steps``.
+
+    The head a learner puts on a frozen representation, trained as briefly as the learner trains it: where a
+    ridge probe (which standardises) reads a value from phi, this says whether the head reads it in the
+    learner's budget from phi's own scale (``standardize=False``, what the learner sees). Targets are
+    standardised on the training rows so R^2 compares across features."""
+    import torch as th
+
+    x = np.asarray(features, dtype=np.float32)
+    y = np.asarray(targets, dtype=np.float32).reshape(len(x), -1)
+    test = np.asarray(test, dtype=bool)
+    if x.ndim != 2 or len(x) != len(y) or test.shape != (len(x),):
+        raise ValueError(f"features {x.shape}, targets {y.shape} and test {test.shape} must have the same rows")
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise ValueError("features and targets must be finite")
+    if test.all() or not test.any() or steps <= 0:
+        raise ValueError("the probe needs training and held-out rows and a positive step count")
+    if standardize:
+        mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
+        x = (x - mu) / sd
+    y = (y - y[~test].mean(0)) / (y[~test].std(0) + 1e-8)
+    gen = th.Generator().manual_seed(seed)
+    th.manual_seed(seed)
+    layers: list[th.nn.Module] = []
+    width = x.shape[1]
+    for h in hidden:
+        layers += [th.nn.Linear(width, h), th.nn.ReLU()]
+        width = h
+    net = th.nn.Sequential(*layers, th.nn.Linear(width, y.shape[1]))
+    opt = th.optim.Adam(net.parameters(), lr=lr)
+    xt, yt = th.as_tensor(x), th.as_tensor(y)
+    train = th.as_tensor(np.flatnonzero(~test))
+    for _ in range(steps):
+        idx = train[th.randint(len(train), (batch_size,), generator=gen)]
+        loss = ((net(xt[idx]) - yt[idx]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with th.no_grad():
+        resid = (net(xt[test]) - yt[test]).numpy()
+    return float(np.mean(1.0 - resid.var(0) / y[test].var(0)))

@@ -509,16 +509,32 @@ def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
     return out
 
 
+def _probe_rows(cfg: SwapConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """The probes' Gripper rows: about ``probe_episodes`` whole episodes, evenly spaced, every fifth held out.
+    Returns the data set, the kept rows, their held-out mask and their observations."""
+    _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
+    every = max(1, (int(ep[-1]) + 1) // max(1, cfg.probe_episodes))  # about probe_episodes episodes, evenly
+    keep = np.flatnonzero(ep % every == 0)
+    test = (ep[keep] // every) % 5 == 0  # every fifth kept episode is held out
+    return mixed, keep, test, mixed.get(keep)["observations"]
+
+
+def _random_init_features(ckpts: dict[str, str], space: Any, raw: np.ndarray) -> np.ndarray:
+    """phi(s) of an untrained network shaped like the first checkpoint's (icvf_cross's when there is one)."""
+    from sb3_icvf.baselines import load_pretrainer
+
+    ref = load_pretrainer(ckpts.get("icvf_cross", next(iter(ckpts.values()))), device="cpu")
+    rand = type(ref)(None, ref.config, observation_space=space, seed=12345, device="cpu")
+    return rand.representation(raw)
+
+
 def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
 
     from sb3_icvf.baselines import load_pretrainer
 
-    _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
-    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
-    every = max(1, (int(ep[-1]) + 1) // max(1, cfg.probe_episodes))  # about probe_episodes episodes, evenly
-    keep = np.flatnonzero(ep % every == 0)
-    raw = mixed.get(keep)["observations"]
+    mixed, keep, test, raw = _probe_rows(cfg)
     targets = {"return": discounted_returns(mixed, 0.99)[keep]}
     if cfg.data.obs == "State":  # the shared layout's slots (see SweepToTopEnv): what a policy must read
         obs = raw.astype(np.float64)  # (frames are never copied to float: only State rows are)
@@ -526,21 +542,51 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
         targets["robot_xy"] = obs[:, 0:2]
         targets["heading"] = obs[:, 8:10]
         targets["debris_xy"] = obs[:, 2:8]
-    test = (ep[keep] // every) % 5 == 0  # every fifth kept episode is held out
     feats: dict[str, np.ndarray] = {}
     if cfg.data.obs == "State":
         feats["raw_state"] = obs
-    first = next(iter(ckpts.values()), None)
-    if first is not None:
-        ref = load_pretrainer(ckpts.get("icvf_cross", first), device="cpu")
-        rand = type(ref)(None, ref.config, observation_space=mixed.observation_space, seed=12345, device="cpu")
-        feats["random_init"] = rand.representation(raw)
+    if ckpts:
+        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
     for arm, path in ckpts.items():
         feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
     out: dict[str, float] = {}
     for fname, x in feats.items():  # R^2 per target column, averaged over columns
         for tname, r2 in ridge_r2(x, targets, test, lam=1.0).items():
             out[f"{fname}_{tname}_r2"] = r2
+    return out
+
+
+def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | None = None) -> dict[str, float]:
+    """Can V's head read the value from a frozen phi in IQL's budget? An MLP shaped like V's head (its
+    ``net_arch`` ``vf``), trained with IQL's learning rate for IQL's step count on the Gripper data's discounted
+    returns, from each representation at its own scale and standardised; with phi's scale (mean |phi|) and
+    per-feature spread (mean std over states). A ridge probe standardises, so it cannot see a phi whose
+    small scale slows the head that IQL trains on it."""
+    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.probes import mlp_probe_r2
+
+    mixed, keep, test, raw = _probe_rows(cfg)
+    returns = discounted_returns(mixed, 0.99)[keep]
+    feats: dict[str, np.ndarray] = {}
+    if cfg.data.obs == "State":
+        feats["raw_state"] = raw.astype(np.float32)
+    if ckpts:
+        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
+    for arm, path in ckpts.items():
+        feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
+    arch = cfg.downstream.net_arch
+    hidden = tuple(int(h) for h in (arch["vf"] if isinstance(arch, dict) else arch))
+    lr = float(cfg.downstream.iql.get("learning_rate", 3e-4))
+    n = int(steps if steps is not None else cfg.downstream.steps)
+    out: dict[str, float] = {}
+    for name, x in feats.items():
+        x = np.asarray(x, dtype=np.float32)
+        out[f"{name}_abs_mean"] = float(np.abs(x).mean())
+        out[f"{name}_feature_std"] = float(x.std(0).mean())
+        for std in (False, True):
+            key = f"{name}_mlp_return_r2" + ("_standardised" if std else "")
+            out[key] = mlp_probe_r2(x, returns, test, hidden=hidden, steps=n, lr=lr, standardize=std)
+    out["steps"], out["rows"] = float(n), float(len(keep))
     return out
 
 
@@ -695,4 +741,4 @@ def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float
 
 
 __all__ = ["ARMS", "ArmSpec", "SwapConfig", "finished_units", "pretrains", "read_metrics", "register_arm",
-           "run_embodiment_swap"]
+           "run_embodiment_swap", "value_head_probe"]

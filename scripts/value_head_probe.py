@@ -1,0 +1,56 @@
+"""Can V's head read the value from a frozen phi in IQL's budget? For an embodiment-swap config whose
+representations are pre-trained (its cache holds them), fit V-shaped MLP heads to the Gripper data's discounted
+returns from each phi at its own scale and standardised; see `embodiment_swap.value_head_probe`. Usage:
+`python scripts/value_head_probe.py --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
+[--steps 5000] [--json PATH] [--set KEY=VALUE]`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sb3_icvf.data.io import write_json  # noqa: E402
+from sb3_icvf.experiments import embodiment_swap as es  # noqa: E402
+from sb3_icvf.experiments.common import apply_overrides  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    import yaml
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--config", required=True, help="embodiment-swap YAML")
+    parser.add_argument("--steps", type=int, default=None, help="head training steps (default: downstream.steps)")
+    parser.add_argument("--json", default=None, help="also write the values here")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
+    args = parser.parse_args(argv)
+    if not Path(args.config).is_file():
+        parser.error(f"config {args.config} does not exist")
+    if args.steps is not None and args.steps <= 0:
+        parser.error(f"--steps must be positive, got {args.steps}")
+    try:
+        cfg = es.SwapConfig.from_dict(apply_overrides(yaml.safe_load(Path(args.config).read_text()) or {}, args.set))
+    except ValueError as err:
+        parser.error(str(err))
+    wanted = {a: es.pretrain_path(cfg, a, cfg.seeds[0]) for a in cfg.arms
+              if es.pretrains(a) and not es.ARMS[a].pretrain_from}
+    missing = sorted(a for a, p in wanted.items() if not p.with_suffix(".done").exists())
+    if missing:
+        parser.error(f"the representations of {missing} are not pre-trained in {cfg.cache_dir}; run the experiment first")
+    values = es.value_head_probe(cfg, {a: str(p) for a, p in wanted.items()}, steps=args.steps)
+    names = list(dict.fromkeys(k[: -len("_abs_mean")] for k in values if k.endswith("_abs_mean")))
+    print(f"{cfg.name}: V-shaped MLP heads on the Gripper returns, {int(values['steps'])} steps, "
+          f"{int(values['rows'])} rows (a fifth of the episodes held out)")
+    print("| features | mean abs | feature std | R^2 as is | R^2 standardised |\n|---|---|---|---|---|")
+    for n in names:
+        print(f"| {n} | {values[n + '_abs_mean']:.4f} | {values[n + '_feature_std']:.4f} | "
+              f"{values[n + '_mlp_return_r2']:.3f} | {values[n + '_mlp_return_r2_standardised']:.3f} |")
+    if args.json:
+        write_json(Path(args.json), values)
+    return values
+
+
+if __name__ == "__main__":
+    main()

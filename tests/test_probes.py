@@ -1,0 +1,26 @@
+"""The MLP value-head probe: it reads a value from features, and it shows what a small feature scale costs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def test_mlp_probe_reads_a_value_and_shows_a_small_scale_slows_it() -> None:
+    from sb3_icvf.probes import mlp_probe_r2
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((2000, 4)).astype(np.float32)
+    y = np.sin(2 * x[:, 0]) + x[:, 1] ** 2
+    test = np.arange(2000) % 5 == 0
+    good = mlp_probe_r2(x, y, test, hidden=(64, 64), steps=800)
+    assert good > 0.8
+    tiny = x * 1e-3  # the same information at a thousandth of the scale: the head learns it far slower
+    assert mlp_probe_r2(tiny, y, test, hidden=(64, 64), steps=800) < good - 0.3
+    assert mlp_probe_r2(tiny, y, test, hidden=(64, 64), steps=800, standardize=True) > 0.8
+    with pytest.raises(ValueError, match="same rows"):
+        mlp_probe_r2(x[:10], y, test)
+    with pytest.raises(ValueError, match="finite"):
+        mlp_probe_r2(np.full_like(x, np.nan), y, test)
+    with pytest.raises(ValueError, match="held-out"):
+        mlp_probe_r2(x, y, np.ones(2000, dtype=bool))
