@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
@@ -75,45 +77,57 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 def mlp_probe_r2(
     features: np.ndarray, targets: np.ndarray, test: np.ndarray, *, hidden: tuple[int, ...] = (256, 256),
     steps: int = 5000, lr: float = 1e-3, batch_size: int = 256, standardize: bool = False, seed: int = 0,
+    encoder: Any = None,
 ) -> float:
     """Held-out R^2 of an MLP head (ReLU, Adam) fitted to ``targets`` from fixed ``features`` for ``steps``.
 
     The head a learner puts on a frozen representation, trained as briefly as the learner trains it: where a
     ridge probe (which standardises) reads a value from phi, this says whether the head reads it in the
     learner's budget from phi's own scale (``standardize=False``, what the learner sees). Targets are
-    standardised on the training rows so R^2 compares across features."""
+    standardised on the training rows so R^2 compares across features.
+
+    With ``encoder`` (a torch module from ``features``' rows, e.g. SB3's ``NatureCNN`` on uint8 frames, scaled by
+    1/255 as SB3 does) the encoder is trained with the head, end to end: the from-scratch learner's own V."""
     import torch as th
 
-    x = np.asarray(features, dtype=np.float32)
+    x = np.asarray(features) if encoder is not None else np.asarray(features, dtype=np.float32)
     y = np.asarray(targets, dtype=np.float32).reshape(len(x), -1)
     test = np.asarray(test, dtype=bool)
-    if x.ndim != 2 or len(x) != len(y) or test.shape != (len(x),):
+    if (x.ndim != 2 and encoder is None) or len(x) != len(y) or test.shape != (len(x),):
         raise ValueError(f"features {x.shape}, targets {y.shape} and test {test.shape} must have the same rows")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise ValueError("features and targets must be finite")
     if test.all() or not test.any() or steps <= 0:
         raise ValueError("the probe needs training and held-out rows and a positive step count")
-    if standardize:
+    if standardize and encoder is None:
         mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
         x = (x - mu) / sd
     y = (y - y[~test].mean(0)) / (y[~test].std(0) + 1e-8)
     gen = th.Generator().manual_seed(seed)
     th.manual_seed(seed)
     layers: list[th.nn.Module] = []
-    width = x.shape[1]
+    width = int(encoder.features_dim) if encoder is not None else x.shape[1]
     for h in hidden:
         layers += [th.nn.Linear(width, h), th.nn.ReLU()]
         width = h
     net = th.nn.Sequential(*layers, th.nn.Linear(width, y.shape[1]))
+    if encoder is not None:
+        net = th.nn.Sequential(encoder, net)
     opt = th.optim.Adam(net.parameters(), lr=lr)
     xt, yt = th.as_tensor(x), th.as_tensor(y)
+    scale = 1.0 / 255.0 if encoder is not None and x.dtype == np.uint8 else 1.0
+
+    def predict(rows: th.Tensor) -> th.Tensor:
+        return net(xt[rows].float() * scale)
+
     train = th.as_tensor(np.flatnonzero(~test))
     for _ in range(steps):
         idx = train[th.randint(len(train), (batch_size,), generator=gen)]
-        loss = ((net(xt[idx]) - yt[idx]) ** 2).mean()
+        loss = ((predict(idx) - yt[idx]) ** 2).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()
     with th.no_grad():
-        resid = (net(xt[test]) - yt[test]).numpy()
+        held = th.as_tensor(np.flatnonzero(test))
+        resid = th.cat([predict(c) - yt[c] for c in th.split(held, 1024)]).numpy()
     return float(np.mean(1.0 - resid.var(0) / y[test].var(0)))

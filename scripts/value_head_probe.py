@@ -2,7 +2,7 @@
 representations are pre-trained (its cache holds them), fit V-shaped MLP heads to the Gripper data's discounted
 returns from each phi at its own scale and standardised; see `embodiment_swap.value_head_probe`. Usage:
 `python scripts/value_head_probe.py --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
-[--steps 5000] [--json PATH] [--set KEY=VALUE]`."""
+[--steps 5000] [--end-to-end] [--json PATH] [--set KEY=VALUE]`."""
 
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--config", required=True, help="embodiment-swap YAML")
     parser.add_argument("--steps", type=int, default=None, help="head training steps (default: downstream.steps)")
+    parser.add_argument("--end-to-end", action="store_true",
+                        help="Pixels: also a Nature CNN trained with the head (the from-scratch arm's V)")
     parser.add_argument("--json", default=None, help="also write the values here")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
     args = parser.parse_args(argv)
@@ -39,7 +41,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     missing = sorted(a for a, p in wanted.items() if not p.with_suffix(".done").exists())
     if missing:
         parser.error(f"the representations of {missing} are not pre-trained in {cfg.cache_dir}; run the experiment first")
-    values = es.value_head_probe(cfg, {a: str(p) for a, p in wanted.items()}, steps=args.steps)
+    values = es.value_head_probe(cfg, {a: str(p) for a, p in wanted.items()}, steps=args.steps,
+                                 end_to_end=args.end_to_end)
     names = list(dict.fromkeys(k[: -len("_abs_mean")] for k in values if k.endswith("_abs_mean")))
     print(f"{cfg.name}: V-shaped MLP heads on the Gripper returns, {int(values['steps'])} steps, "
           f"{int(values['rows'])} rows (a fifth of the episodes held out)")
@@ -47,6 +50,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     for n in names:
         print(f"| {n} | {values[n + '_abs_mean']:.4f} | {values[n + '_feature_std']:.4f} | "
               f"{values[n + '_mlp_return_r2']:.3f} | {values[n + '_mlp_return_r2_standardised']:.3f} |")
+    if "cnn_end_to_end_mlp_return_r2" in values:
+        print(f"| cnn_end_to_end | - | - | {values['cnn_end_to_end_mlp_return_r2']:.3f} | - |")
     if args.json:
         write_json(Path(args.json), values)
     return values

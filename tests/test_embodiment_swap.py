@@ -48,6 +48,18 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     assert runs["icvf_cross-s0"]["setting"]["mode"] == "regularised"
     assert runs["icvf_cross_raw-s0"]["setting"]["raw_state"] is True
     assert "frozen, shared, [s, phi(s)]" in result["table"]
+    # the value-head probe reads the run's checkpoints (the script, as a user runs it after the experiment)
+    from scripts import value_head_probe
+
+    conf = tmp_path / "smoke.yml"
+    conf.write_text(yaml.safe_dump(cfg.to_dict()))
+    probe = value_head_probe.main(["--config", str(conf), "--steps", "30", "--json", str(tmp_path / "vh.json")])
+    assert json.loads((tmp_path / "vh.json").read_text()) == pytest.approx(probe)
+    for name in ("raw_state", "random_init", "icvf_cross", "icvf_same"):
+        assert -10 < probe[f"{name}_mlp_return_r2"] <= 1 and probe[f"{name}_abs_mean"] > 0
+    assert probe["steps"] == 30
+    with pytest.raises(SystemExit):  # before the experiment: its representations are not there
+        value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
     # a second run recomputes nothing: the unit files and checkpoints stay as they were
     stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.pt")]}
     es.run_embodiment_swap(cfg, out, log=lambda _: None)

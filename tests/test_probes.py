@@ -24,3 +24,26 @@ def test_mlp_probe_reads_a_value_and_shows_a_small_scale_slows_it() -> None:
         mlp_probe_r2(np.full_like(x, np.nan), y, test)
     with pytest.raises(ValueError, match="held-out"):
         mlp_probe_r2(x, y, np.ones(2000, dtype=bool))
+
+
+def test_mlp_probe_trains_an_encoder_end_to_end_on_uint8_rows() -> None:
+    import torch as th
+
+    from sb3_icvf.probes import mlp_probe_r2
+
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 256, (1500, 2, 4, 4), dtype=np.uint8)
+    y = frames[:, 0, 0, 0].astype(np.float64) / 255.0  # one pixel's brightness
+    test = np.arange(1500) % 5 == 0
+
+    class Flat(th.nn.Module):
+        features_dim = 16
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.lin = th.nn.Linear(32, 16)
+
+        def forward(self, x: th.Tensor) -> th.Tensor:
+            return th.relu(self.lin(x.flatten(1)))
+
+    assert mlp_probe_r2(frames, y, test, hidden=(32,), steps=600, encoder=Flat()) > 0.8

@@ -556,12 +556,14 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
     return out
 
 
-def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | None = None) -> dict[str, float]:
+def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | None = None,
+                     end_to_end: bool = False) -> dict[str, float]:
     """Can V's head read the value from a frozen phi in IQL's budget? An MLP shaped like V's head (its
     ``net_arch`` ``vf``), trained with IQL's learning rate for IQL's step count on the Gripper data's discounted
     returns, from each representation at its own scale and standardised; with phi's scale (mean |phi|) and
     per-feature spread (mean std over states). A ridge probe standardises, so it cannot see a phi whose
-    small scale slows the head that IQL trains on it."""
+    small scale slows the head that IQL trains on it. ``end_to_end`` (Pixels) adds ``cnn_end_to_end``: a Nature
+    CNN trained with the head, as the from-scratch arm's V is."""
     from sb3_icvf.baselines import load_pretrainer
     from sb3_icvf.probes import mlp_probe_r2
 
@@ -586,6 +588,14 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
         for std in (False, True):
             key = f"{name}_mlp_return_r2" + ("_standardised" if std else "")
             out[key] = mlp_probe_r2(x, returns, test, hidden=hidden, steps=n, lr=lr, standardize=std)
+    if end_to_end and cfg.data.obs == "Pixels":
+        import torch as th
+        from stable_baselines3.common.torch_layers import NatureCNN
+
+        th.manual_seed(0)
+        cnn = NatureCNN(mixed.observation_space, features_dim=512)
+        out["cnn_end_to_end_mlp_return_r2"] = mlp_probe_r2(raw, returns, test, hidden=hidden, steps=n, lr=lr,
+                                                           encoder=cnn)
     out["steps"], out["rows"] = float(n), float(len(keep))
     return out
 
