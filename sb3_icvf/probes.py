@@ -74,6 +74,20 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(ra, rb)[0, 1])
 
 
+def feature_scale(train: np.ndarray, floor: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Per-feature mean and std of the probes' training rows, the std floored at ``floor`` times the median.
+
+    A ReLU unit that is dead on the training rows (std 0, standardised as std + 1e-6) would be scaled by 1e6
+    and turn one held-out activation into an input of about 1e5, wrecking a probe fitted without it
+    (an AntMaze-large decoder read x, y back with relative error 3.7); the floor keeps such units at the
+    scale of the rest, and leaves every unit above it standardised as before.
+    """
+    if train.ndim != 2 or len(train) < 2:
+        raise ValueError(f"feature_scale needs a (rows >= 2, features) array; got shape {train.shape}")
+    sd = train.std(0)
+    return train.mean(0), np.maximum(sd, max(floor * float(np.median(sd)), 1e-6))
+
+
 def mlp_probe_r2(
     features: np.ndarray, targets: np.ndarray, test: np.ndarray, *, hidden: tuple[int, ...] = (256, 256),
     steps: int = 5000, lr: float = 1e-3, batch_size: int = 256, standardize: bool = False, seed: int = 0,
@@ -100,8 +114,8 @@ def mlp_probe_r2(
     if test.all() or not test.any() or steps <= 0:
         raise ValueError("the probe needs training and held-out rows and a positive step count")
     if standardize and encoder is None:
-        mu, sd = x[~test].mean(0), x[~test].std(0) + 1e-6
-        x = (x - mu) / sd
+        mu, sd = feature_scale(x[~test])  # dead units floored, not scaled by 1e6
+        x = ((x - mu) / sd).astype(np.float32)
     y = (y - y[~test].mean(0)) / (y[~test].std(0) + 1e-8)
     gen = th.Generator().manual_seed(seed)
     th.manual_seed(seed)

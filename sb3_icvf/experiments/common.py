@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from sb3_icvf.data.io import atomic_write, write_json
+from sb3_icvf.probes import feature_scale
 
 
 @dataclass
@@ -393,20 +394,6 @@ def plot_final_bars(
     with atomic_write(path) as f:
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
-
-
-def feature_scale(train: np.ndarray, floor: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """Per-feature mean and std of the probes' training rows, the std floored at ``floor`` times the median.
-
-    A ReLU unit that is dead on the training rows (std 0, standardised as std + 1e-6) would be scaled by 1e6
-    and turn one held-out activation into an input of about 1e5, wrecking a probe fitted without it
-    (an AntMaze-large decoder read x, y back with relative error 3.7); the floor keeps such units at the
-    scale of the rest, and leaves every unit above it standardised as before.
-    """
-    if train.ndim != 2 or len(train) < 2:
-        raise ValueError(f"feature_scale needs a (rows >= 2, features) array; got shape {train.shape}")
-    sd = train.std(0)
-    return train.mean(0), np.maximum(sd, max(floor * float(np.median(sd)), 1e-6))
 
 
 def ridge_r2(x: np.ndarray, targets: dict[str, np.ndarray], test: np.ndarray, lam: float = 1.0) -> dict[str, float]:
