@@ -385,8 +385,11 @@ def plot_final_bars(
         ax.text(i, means[i] + stds[i] + 0.01, f"{means[i]:.2f}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, arms, rotation=40, ha="right", fontsize=8)
     ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title, fontsize=9)
+    if title:  # wrapped to the figure's width, so a long title on a narrow figure is not cut off
+        import textwrap
+
+        width = max(30, int(fig.get_figwidth() * 11))
+        ax.set_title("\n".join(textwrap.wrap(title, width)), fontsize=9)
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.grid(axis="y", alpha=0.3)
