@@ -52,6 +52,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
               f"{values[n + '_mlp_return_r2']:.3f} | {values[n + '_mlp_return_r2_standardised']:.3f} |")
     if "cnn_end_to_end_mlp_return_r2" in values:
         print(f"| cnn_end_to_end | - | - | {values['cnn_end_to_end_mlp_return_r2']:.3f} | - |")
+        for n in names:
+            if f"{n}_finetuned_mlp_return_r2" in values:
+                print(f"| {n}, finetuned with the head | - | - | {values[n + '_finetuned_mlp_return_r2']:.3f} | - |")
     if args.json:
         write_json(Path(args.json), values)
     return values

@@ -47,3 +47,25 @@ def test_mlp_probe_trains_an_encoder_end_to_end_on_uint8_rows() -> None:
             return th.relu(self.lin(x.flatten(1)))
 
     assert mlp_probe_r2(frames, y, test, hidden=(32,), steps=600, encoder=Flat()) > 0.8
+
+
+def test_mlp_probe_finetunes_a_pretrained_extractor(tmp_path) -> None:
+    import torch as th
+
+    from sb3_icvf.data import PassiveDataset
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
+    from sb3_icvf.icvf import ICVF
+    from sb3_icvf.probes import mlp_probe_r2
+
+    rng = np.random.default_rng(2)
+    obs = rng.standard_normal((600, 3)).astype(np.float32)
+    ends = np.zeros(600, dtype=bool)
+    ends[49::50] = True
+    data = PassiveDataset.from_arrays(obs, ends)
+    ICVF(data, {"hidden_dims": (32, 8), "batch_size": 32}).fit(5).save(tmp_path / "icvf.pt")
+    ext = PretrainedFeaturesExtractor(data.observation_space, tmp_path / "icvf.pt", freeze=False)
+    before = [p.detach().clone() for p in ext.parameters()]
+    test = np.arange(600) % 5 == 0
+    r2 = mlp_probe_r2(obs, obs[:, 0], test, hidden=(32,), steps=200, encoder=ext)
+    assert np.isfinite(r2)
+    assert any(not th.equal(a, b) for a, b in zip(before, ext.parameters(), strict=True))  # trained

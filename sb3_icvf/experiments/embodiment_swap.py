@@ -563,7 +563,7 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
     returns, from each representation at its own scale and standardised; with phi's scale (mean |phi|) and
     per-feature spread (mean std over states). A ridge probe standardises, so it cannot see a phi whose
     small scale slows the head that IQL trains on it. ``end_to_end`` (Pixels) adds ``cnn_end_to_end``: a Nature
-    CNN trained with the head, as the from-scratch arm's V is."""
+    CNN trained with the head, as the from-scratch arm's V is, and ``{arm}_finetuned``: each phi trained with it."""
     from sb3_icvf.baselines import load_pretrainer
     from sb3_icvf.probes import mlp_probe_r2
 
@@ -596,6 +596,12 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
         cnn = NatureCNN(mixed.observation_space, features_dim=512)
         out["cnn_end_to_end_mlp_return_r2"] = mlp_probe_r2(raw, returns, test, hidden=hidden, steps=n, lr=lr,
                                                            encoder=cnn)
+        from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+        for arm, path in ckpts.items():  # the same, from the pre-trained CNN and phi: finetuned with the head
+            ext = PretrainedFeaturesExtractor(mixed.observation_space, path, freeze=False)
+            out[f"{arm}_finetuned_mlp_return_r2"] = mlp_probe_r2(raw, returns, test, hidden=hidden, steps=n, lr=lr,
+                                                                 encoder=ext)
     out["steps"], out["rows"] = float(n), float(len(keep))
     return out
 
