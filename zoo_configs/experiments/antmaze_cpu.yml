@@ -16,7 +16,8 @@
 # (docs/results/antmaze_large_scout), so IQL runs 50k steps there (downstream.maze_steps), about 1.7x the
 # medium half's unit time. One dataset at a time: --set "datasets=[antmaze-large-diverse]"; a unit keeps the
 # same cache key whether its steps came from steps or maze_steps. Measured: the large half's seeds 0-1 took
-# 7,571 s on 2 cores (a regularised unit ~4,900 s, a plain one ~1,300 s), so its 3 seeds need ~3 h.
+# 7,571 s on 2 cores (a regularised unit ~4,900 s, a plain one ~1,300 s); seed 2 took 5,686 s more (with other
+# jobs beside it), so the large half's 3 seeds took ~3.7 h.
 name: antmaze_cpu
 datasets: [antmaze-medium-diverse, antmaze-large-diverse]
 seeds: [0, 1, 2]
