@@ -19,7 +19,8 @@ def linear_probe_rel_error(features: np.ndarray, targets: np.ndarray) -> float:
         y = y[:, None]
     if x.ndim != 2 or x.shape[0] != y.shape[0]:
         raise ValueError(f"features {x.shape} and targets {y.shape} must have the same number of rows")
-    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+    # integer rows (uint8 frames) are finite by type: no float-sized mask of every frame
+    if not ((np.issubdtype(x.dtype, np.integer) or np.isfinite(x).all()) and np.isfinite(y).all()):
         raise ValueError("features and targets must be finite")
     design = np.concatenate([x, np.ones((x.shape[0], 1))], axis=1)
     coef, *_ = np.linalg.lstsq(design, y, rcond=None)
@@ -109,7 +110,8 @@ def mlp_probe_r2(
     test = np.asarray(test, dtype=bool)
     if (x.ndim != 2 and encoder is None) or len(x) != len(y) or test.shape != (len(x),):
         raise ValueError(f"features {x.shape}, targets {y.shape} and test {test.shape} must have the same rows")
-    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+    # integer rows (uint8 frames) are finite by type: no float-sized mask of every frame
+    if not ((np.issubdtype(x.dtype, np.integer) or np.isfinite(x).all()) and np.isfinite(y).all()):
         raise ValueError("features and targets must be finite")
     if test.all() or not test.any() or steps <= 0:
         raise ValueError("the probe needs training and held-out rows and a positive step count")

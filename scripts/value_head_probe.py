@@ -36,6 +36,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         cfg = es.SwapConfig.from_dict(apply_overrides(yaml.safe_load(Path(args.config).read_text()) or {}, args.set))
     except ValueError as err:
         parser.error(str(err))
+    if args.end_to_end and cfg.data.obs != "Pixels":
+        parser.error(f"--end-to-end trains a CNN on frames; this config's data.obs is {cfg.data.obs!r}")
     wanted = {a: es.pretrain_path(cfg, a, cfg.seeds[0]) for a in cfg.arms
               if es.pretrains(a) and not es.ARMS[a].pretrain_from}
     missing = sorted(a for a, p in wanted.items() if not p.with_suffix(".done").exists())

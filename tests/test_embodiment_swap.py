@@ -60,6 +60,10 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     assert probe["steps"] == 30
     with pytest.raises(SystemExit):  # before the experiment: its representations are not there
         value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
+    with pytest.raises(SystemExit):  # a CNN end to end needs frames
+        value_head_probe.main(["--config", str(conf), "--end-to-end"])
+    with pytest.raises(ValueError, match="needs data.obs Pixels"):
+        es.value_head_probe(cfg, {}, end_to_end=True)
     # a second run recomputes nothing: the unit files and checkpoints stay as they were
     stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.pt")]}
     es.run_embodiment_swap(cfg, out, log=lambda _: None)
@@ -303,4 +307,8 @@ def test_raw_state_setting_is_checked_and_keeps_old_keys(tmp_path: Path) -> None
         es.SwapConfig.from_dict(values)
     values["downstream"]["arm_settings"] = {"icvf_cross": {"raw": True}}
     with pytest.raises(ValueError, match="raw_state"):  # the valid keys are listed
+        es.SwapConfig.from_dict(values)
+    values["downstream"]["arm_settings"] = {"icvf_cross_raw": {"raw_state": True}}
+    values["data"]["obs"] = "Pixels"
+    with pytest.raises(ValueError, match="needs State observations"):  # at load, before any stage runs
         es.SwapConfig.from_dict(values)

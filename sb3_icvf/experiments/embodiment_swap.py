@@ -213,6 +213,9 @@ class SwapConfig:
             _choice(arm, list(ARMS), "arm")
         if not self.seeds:
             raise ValueError("seeds must name at least one seed")
+        raw = sorted(a for a, over in self.downstream.arm_settings.items() if over.get("raw_state"))
+        if raw and self.data.obs != "State":  # at load time, not after collection and pre-training
+            raise ValueError(f"raw_state of {raw} needs State observations ([s, phi(s)]); data.obs is {self.data.obs!r}")
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SwapConfig:
@@ -456,9 +459,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
     if pretrains(arm):
         ckpt = pretrain_path(cfg, arm, seed)
-        if setting.get("raw_state"):
-            if cfg.data.obs != "State":
-                raise ValueError(f"raw_state of {arm} needs State observations, got data.obs {cfg.data.obs!r}")
+        if setting.get("raw_state"):  # State only, checked when the config loads
             from sb3_icvf.extractor_concat import state_and_pretrained_policy_kwargs as make_kwargs
         else:
             make_kwargs = icvf_policy_kwargs
@@ -567,6 +568,8 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
     from sb3_icvf.baselines import load_pretrainer
     from sb3_icvf.probes import mlp_probe_r2
 
+    if end_to_end and cfg.data.obs != "Pixels":
+        raise ValueError(f"end_to_end trains a CNN on frames: it needs data.obs Pixels, got {cfg.data.obs!r}")
     mixed, keep, test, raw = _probe_rows(cfg)
     returns = discounted_returns(mixed, 0.99)[keep]
     feats: dict[str, np.ndarray] = {}
@@ -588,7 +591,7 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
         for std in (False, True):
             key = f"{name}_mlp_return_r2" + ("_standardised" if std else "")
             out[key] = mlp_probe_r2(x, returns, test, hidden=hidden, steps=n, lr=lr, standardize=std)
-    if end_to_end and cfg.data.obs == "Pixels":
+    if end_to_end:
         import torch as th
         from stable_baselines3.common.torch_layers import NatureCNN
 
