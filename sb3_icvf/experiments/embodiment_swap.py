@@ -93,6 +93,10 @@ ARMS: dict[str, ArmSpec] = {
         ("Shortstick", "Mediumstick", "Longstick"), "subsample", pretrain_from="icvf_cross",
         description="icvf_cross's checkpoint, meant for arm_settings such as {mode: frozen}",
     ),
+    "icvf_cross_ft": ArmSpec(
+        _STICKS, "subsample", pretrain_from="icvf_cross",
+        description="icvf_cross's checkpoint, meant for arm_settings such as {mode: finetuned}",
+    ),
     # [s, phi(s)] variants: the raw state beside the representation, meant for {raw_state: true, placement: shared}
     "icvf_cross_raw": ArmSpec(_STICKS, "subsample", pretrain_from="icvf_cross",
                               description="icvf_cross's checkpoint, meant for arm_settings {raw_state: true}"),
