@@ -283,11 +283,22 @@ def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Pat
         es.run_embodiment_swap(cfg, out, log=lambda _: None, report_only=True)
 
 
-@pytest.mark.parametrize("name", ["embodiment_swap_smoke", "embodiment_swap_state", "embodiment_swap_pixels",
-                                  "embodiment_swap_pixels_cpu"])
+@pytest.mark.parametrize("name", sorted(p.stem for p in SMOKE.parent.glob("embodiment_swap_*.yml")))
 def test_shipped_configs_parse(name: str) -> None:
     cfg = es.SwapConfig.from_yaml(SMOKE.parent / f"{name}.yml")
     assert cfg.arms and all(a in es.ARMS for a in cfg.arms)
+
+
+def test_selection_scouts_reuse_the_runs_checkpoints() -> None:
+    """A scout on a selection seed reads the evaluation run's seed-0 pre-training, not a second one."""
+    pixels = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_pixels_cpu.yml")
+    scout = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_pixels_ft_scout.yml")
+    assert es.pretrain_path(scout, "icvf_cross_ft", 100) == es.pretrain_path(pixels, "icvf_cross", 0)
+    assert es.arm_setting(scout.downstream, "icvf_cross_ft")["mode"] == "finetuned"
+    assert not set(scout.seeds) & set(pixels.seeds)
+    state = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_state.yml")
+    raw = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_raw_scout.yml")
+    assert es.pretrain_path(raw, "icvf_cross_raw", 100) == es.pretrain_path(state, "icvf_cross", 0)
 
 
 def test_raw_state_setting_is_checked_and_keeps_old_keys(tmp_path: Path) -> None:
