@@ -295,6 +295,8 @@ def test_selection_scouts_reuse_the_runs_checkpoints() -> None:
     scout = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_pixels_ft_scout.yml")
     assert es.pretrain_path(scout, "icvf_cross_ft", 100) == es.pretrain_path(pixels, "icvf_cross", 0)
     assert es.arm_setting(scout.downstream, "icvf_cross_ft")["mode"] == "finetuned"
+    assert es.pretrain_path(scout, "icvf_cross_reg", 100) == es.pretrain_path(pixels, "icvf_cross", 0)
+    assert es.arm_setting(scout.downstream, "icvf_cross_reg")["mode"] == "regularised"
     assert not set(scout.seeds) & set(pixels.seeds)
     state = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_state.yml")
     raw = es.SwapConfig.from_yaml(SMOKE.parent / "embodiment_swap_raw_scout.yml")

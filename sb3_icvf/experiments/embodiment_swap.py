@@ -97,6 +97,10 @@ ARMS: dict[str, ArmSpec] = {
         _STICKS, "subsample", pretrain_from="icvf_cross",
         description="icvf_cross's checkpoint, meant for arm_settings such as {mode: finetuned}",
     ),
+    "icvf_cross_reg": ArmSpec(
+        _STICKS, "subsample", pretrain_from="icvf_cross",
+        description="icvf_cross's checkpoint, meant for arm_settings such as {mode: regularised, alpha: 10}",
+    ),
     # [s, phi(s)] variants: the raw state beside the representation, meant for {raw_state: true, placement: shared}
     "icvf_cross_raw": ArmSpec(_STICKS, "subsample", pretrain_from="icvf_cross",
                               description="icvf_cross's checkpoint, meant for arm_settings {raw_state: true}"),
