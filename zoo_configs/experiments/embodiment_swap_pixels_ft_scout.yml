@@ -1,14 +1,14 @@
 # Does finetuning phi with V recover what freezing it loses in Pixels? The Pixels CPU run's settings on
-# selection seed 100 (25 episodes from 20,000,000), three arms: `none` (a Nature CNN trained from scratch with
-# V, Q and the actor); `icvf_cross_ft`, the sticks' ICVF (the Pixels run's shared seed-0 checkpoint) in V(s),
-# finetuned by V's loss; `icvf_cross_reg`, the same finetuned with alpha = 10 times the ICVF loss on the
-# sticks' passive frames beside it (the paper's regulariser). The value-head probe
-# (docs/results/value_head_probe) predicts that the frozen phi fits the return worse than an end-to-end CNN
-# (held-out R^2 0.376 against 0.664) and the finetuned one as well as it (0.650), so `icvf_cross_ft` should
-# reach about `none`, not above it.
+# selection seed 100 (25 episodes from 20,000,000), four arms: `none` (a Nature CNN trained from scratch with
+# V, Q and the actor); `icvf_cross` as in the Pixels run (the sticks' ICVF, the run's shared seed-0
+# checkpoint, frozen in V(s)); `icvf_cross_ft`, the same finetuned by V's loss; `icvf_cross_reg`, finetuned
+# with alpha = 10 times the ICVF loss on the sticks' passive frames beside it (the paper's regulariser).
+# The value-head probe (docs/results/value_head_probe) predicts that the frozen phi fits the return worse
+# than an end-to-end CNN (held-out R^2 0.376 against 0.664) and the finetuned one as well as it (0.650), so
+# `icvf_cross_ft` should reach about `none`, not above it.
 name: embodiment_swap_pixels_ft_scout
 seeds: [100]         # a selection seed: no evaluation seed chooses a setting
-arms: [none, icvf_cross_ft, icvf_cross_reg]
+arms: [none, icvf_cross, icvf_cross_ft, icvf_cross_reg]
 cache_dir: results/cache/embodiment_swap
 workers: 1
 data:
