@@ -147,3 +147,35 @@ def mlp_probe_r2(
         held = th.as_tensor(np.flatnonzero(test))
         resid = th.cat([predict(c) - yt[c] for c in th.split(held, 1024)]).numpy()
     return float(np.mean(1.0 - resid.var(0) / y[test].var(0)))
+
+
+def advantage_weight_stats(
+    advantages: np.ndarray, temperature: float, max_weight: float, marked: np.ndarray | None = None
+) -> dict[str, float]:
+    """What IQL's actor imitates: statistics of its weights exp(temperature * A), clipped at ``max_weight``.
+
+    ``ess_fraction`` is the effective sample size (sum w)^2 / sum w^2 over the row count: 1 when every
+    labelled action counts equally, near 1/n when a few dominate, so it says how much of the data the
+    actor really learns from. ``marked`` (a boolean per row, e.g. the expert's transitions) adds
+    ``marked_share``, their base rate, and ``marked_weight_share``, their share of the total weight: above
+    the base rate when the advantages prefer those rows."""
+    a = np.asarray(advantages, dtype=np.float64).ravel()
+    if a.size == 0 or not np.isfinite(a).all():
+        raise ValueError(f"advantages must be a non-empty finite array; got {a.size} values")
+    if temperature < 0 or max_weight <= 0:
+        raise ValueError(f"temperature must be >= 0 and max_weight > 0; got {temperature}, {max_weight}")
+    w = np.minimum(np.exp(np.minimum(temperature * a, 700.0)), max_weight)
+    q10, q50, q90 = np.quantile(a, [0.1, 0.5, 0.9])
+    out = {
+        "advantage_mean": float(a.mean()), "advantage_std": float(a.std()),
+        "advantage_q10": float(q10), "advantage_q50": float(q50), "advantage_q90": float(q90),
+        "weight_mean": float(w.mean()), "share_clipped": float((w >= max_weight).mean()),
+        "ess_fraction": float(w.sum() ** 2 / (w.size * np.square(w).sum())),
+    }
+    if marked is not None:
+        m = np.asarray(marked)
+        if m.dtype != bool or m.shape != a.shape:
+            raise ValueError(f"marked must be a boolean array of shape {a.shape}; got {m.dtype} {m.shape}")
+        out["marked_share"] = float(m.mean())
+        out["marked_weight_share"] = float(w[m].sum() / w.sum())
+    return out

@@ -58,6 +58,18 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     for name in ("raw_state", "random_init", "icvf_cross", "icvf_same"):
         assert -10 < probe[f"{name}_mlp_return_r2"] <= 1 and probe[f"{name}_abs_mean"] > 0
     assert probe["steps"] == 30
+    # so does the trained-unit probe: V against held-out returns, the actor's weights on its labelled rows
+    from scripts import trained_unit_probe
+
+    units = trained_unit_probe.main(["--config", str(conf), "--arms", "none", "icvf_cross", "--seeds", "0",
+                                     "--rows", "64", "--json", str(tmp_path / "units.json")])
+    assert set(units) == {"none-s0", "icvf_cross-s0"}
+    assert json.loads((tmp_path / "units.json").read_text())["none-s0"] == pytest.approx(units["none-s0"])
+    for v in units.values():
+        assert 0 <= v["v_return_r2"] <= 1 and 0 < v["ess_fraction"] <= 1
+        assert 0 < v["expert_share"] < 1 and 0 <= v["expert_weight_share"] <= 1
+    with pytest.raises(SystemExit):  # a unit the run did not train
+        trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
     with pytest.raises(SystemExit):  # before the experiment: its representations are not there
         value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
     with pytest.raises(SystemExit):  # a CNN end to end needs frames

@@ -1,4 +1,4 @@
-"""The MLP value-head probe: it reads a value from features, and it shows what a small feature scale costs."""
+"""Probes: the MLP value-head probe and the statistics of IQL's advantage weights."""
 
 from __future__ import annotations
 
@@ -69,3 +69,30 @@ def test_mlp_probe_finetunes_a_pretrained_extractor(tmp_path) -> None:
     r2 = mlp_probe_r2(obs, obs[:, 0], test, hidden=(32,), steps=200, encoder=ext)
     assert np.isfinite(r2)
     assert any(not th.equal(a, b) for a, b in zip(before, ext.parameters(), strict=True))  # trained
+
+
+def test_advantage_weight_stats_measures_what_the_actor_imitates() -> None:
+    from sb3_icvf.probes import advantage_weight_stats
+
+    flat = advantage_weight_stats(np.zeros(100), temperature=1.0, max_weight=100.0)
+    assert flat["ess_fraction"] == pytest.approx(1.0) and flat["weight_mean"] == pytest.approx(1.0)
+    # one row with a huge advantage: clipped, and it dominates the effective sample
+    adv = np.zeros(100)
+    adv[0] = 50.0
+    one = advantage_weight_stats(adv, temperature=1.0, max_weight=100.0)
+    assert one["share_clipped"] == pytest.approx(0.01)
+    assert one["ess_fraction"] == pytest.approx(199.0**2 / (100 * (100.0**2 + 99)))
+    # the marked rows' share of the weight rises above their base rate when their advantages are higher
+    marked = np.arange(100) < 25
+    stats = advantage_weight_stats(np.where(marked, 1.0, 0.0), 1.0, 100.0, marked=marked)
+    assert stats["marked_share"] == pytest.approx(0.25)
+    assert stats["marked_weight_share"] == pytest.approx(25 * np.e / (25 * np.e + 75))
+    assert advantage_weight_stats(np.ones(10), 0.0, 100.0)["weight_mean"] == 1.0  # temperature 0: plain BC
+    with pytest.raises(ValueError, match="finite"):
+        advantage_weight_stats(np.array([0.0, np.nan]), 1.0, 100.0)
+    with pytest.raises(ValueError, match="non-empty"):
+        advantage_weight_stats(np.array([]), 1.0, 100.0)
+    with pytest.raises(ValueError, match="temperature"):
+        advantage_weight_stats(np.zeros(3), -1.0, 100.0)
+    with pytest.raises(ValueError, match="boolean"):
+        advantage_weight_stats(np.zeros(3), 1.0, 100.0, marked=np.ones(3))

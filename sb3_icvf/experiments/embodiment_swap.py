@@ -36,6 +36,7 @@ from sb3_icvf.data.offline import OfflineDataset
 from sb3_icvf.experiments.common import (
     PretrainConfig,
     code_version,
+    final_model_path,
     map_jobs,
     plot_final_bars,
     plot_learning_curves,
@@ -615,6 +616,59 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
                                                                  encoder=ext)
     out["steps"], out["rows"] = float(n), float(len(keep))
     return out
+
+
+def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096) -> dict[str, float]:
+    """What a finished IQL unit learned: how its V(s) tracks the Gripper data's held-out discounted returns
+    (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
+    weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). It
+    reads the unit's kept model (``*.final.zip`` in the cache): the experiment must have run the unit."""
+    import torch as th
+
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.probes import advantage_weight_stats
+
+    if arm not in ARMS or ARMS[arm].learner == "bc":
+        raise ValueError(f"trained_unit_probe reads an IQL unit; {arm!r} is not one (arms: {sorted(ARMS)})")
+    final = final_model_path(Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{unit_key(cfg, arm, seed)}.zip")
+    if not final.is_file():
+        raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
+                                "run the experiment first")
+    env = make_env(cfg.data)
+    model = IQL.load(final, env=env, device="cpu")
+    env.close()
+    policy = model.policy
+    policy.set_training_mode(False)
+
+    def batched(fn: Callable[..., th.Tensor], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        out = []
+        with th.no_grad():
+            for i in range(0, len(obs), 512):
+                args = [policy.obs_to_tensor(obs[i : i + 512])[0]]
+                if actions is not None:
+                    args.append(th.as_tensor(actions[i : i + 512]))
+                out.append(fn(*args).numpy())
+        return np.concatenate(out)
+
+    mixed, keep, test, raw = _probe_rows(cfg)
+    returns = discounted_returns(mixed, model.gamma)[keep][test]
+    v = batched(policy.value, raw[test])
+    data = labelled_data(cfg, arm, seed)
+    idx = np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False)
+    batch = data.get(np.sort(idx))
+    obs, act = batch["observations"], batch["actions"].astype(np.float32)
+    q = batched(lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
+    adv = q - batched(policy.value, obs)
+    frames = data.passive()  # load_embodiment puts the expert's data first: does the weighting prefer it?
+    expert = None
+    if frames.sources is not None and len(frames.source_names or ()) > 1:
+        expert = frames.sources[data.transition_rows[np.sort(idx)]] == 0
+    r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 0 else 0.0
+    stats = advantage_weight_stats(adv, model.temperature, model.max_weight, marked=expert)
+    if expert is not None:
+        stats["expert_share"], stats["expert_weight_share"] = stats.pop("marked_share"), stats.pop(
+            "marked_weight_share")
+    return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
 
 
 def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
