@@ -2,7 +2,7 @@
 Gripper data's held-out returns, and the advantage weights its actor trained with (share clipped, effective
 sample size); see `embodiment_swap.trained_unit_probe`. Usage:
 `python scripts/trained_unit_probe.py --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
-[--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--json PATH] [--set KEY=VALUE]`."""
+[--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--json PATH] [--set KEY=VALUE]`."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from sb3_icvf.experiments import embodiment_swap as es  # noqa: E402
 from sb3_icvf.experiments.common import apply_overrides  # noqa: E402
 
 COLUMNS = ("v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
-           "ess_fraction", "expert_share", "expert_weight_share")
+           "ess_fraction", "expert_share", "expert_weight_share", "actor_gap")
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
@@ -28,6 +28,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     parser.add_argument("--arms", nargs="+", default=None, help="arms to read (default: the config's IQL arms)")
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="seeds (default: the config's)")
     parser.add_argument("--rows", type=int, default=4096, help="labelled rows for the advantage statistics")
+    parser.add_argument("--against", default=None, help="an arm whose actor each unit's is compared with (same seed)")
     parser.add_argument("--json", default=None, help="also write the values here")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config entry")
     args = parser.parse_args(argv)
@@ -43,12 +44,14 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     unknown = sorted(set(arms) - set(es.ARMS))
     if unknown:
         parser.error(f"unknown arms {unknown}; valid: {sorted(es.ARMS)}")
+    if args.against is not None and args.against not in es.ARMS:
+        parser.error(f"unknown --against arm {args.against!r}; valid: {sorted(es.ARMS)}")
     values: dict[str, dict[str, float]] = {}
     missing: list[str] = []
     for arm in arms:
         for seed in args.seeds or cfg.seeds:
             try:
-                values[f"{arm}-s{seed}"] = es.trained_unit_probe(cfg, arm, seed, rows=args.rows)
+                values[f"{arm}-s{seed}"] = es.trained_unit_probe(cfg, arm, seed, rows=args.rows, against=args.against)
             except FileNotFoundError:  # not run, or run before finished models were kept
                 missing.append(f"{arm}-s{seed}")
             except ValueError as err:

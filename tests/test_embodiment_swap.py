@@ -62,14 +62,17 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     from scripts import trained_unit_probe
 
     units = trained_unit_probe.main(["--config", str(conf), "--arms", "none", "icvf_cross", "--seeds", "0",
-                                     "--rows", "64", "--json", str(tmp_path / "units.json")])
+                                     "--rows", "64", "--against", "none", "--json", str(tmp_path / "units.json")])
     assert set(units) == {"none-s0", "icvf_cross-s0"}
+    assert "actor_gap" not in units["none-s0"] and units["icvf_cross-s0"]["actor_gap"] > 0
     assert json.loads((tmp_path / "units.json").read_text())["none-s0"] == pytest.approx(units["none-s0"])
     for v in units.values():
         assert 0 <= v["v_return_r2"] <= 1 and 0 < v["ess_fraction"] <= 1
         assert 0 < v["expert_share"] < 1 and 0 <= v["expert_weight_share"] <= 1
     with pytest.raises(SystemExit):  # a unit the run did not train
         trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
+    with pytest.raises(SystemExit):
+        trained_unit_probe.main(["--config", str(conf), "--against", "nope"])
     with pytest.raises(SystemExit):  # before the experiment: its representations are not there
         value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
     with pytest.raises(SystemExit):  # a CNN end to end needs frames

@@ -618,15 +618,9 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
     return out
 
 
-def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096) -> dict[str, float]:
-    """What a finished IQL unit learned: how its V(s) tracks the Gripper data's held-out discounted returns
-    (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
-    weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). It
-    reads the unit's kept model (``*.final.zip`` in the cache): the experiment must have run the unit."""
-    import torch as th
-
+def _finished_iql(cfg: SwapConfig, arm: str, seed: int) -> Any:
+    """A finished IQL unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
     from sb3_icvf.algos import IQL
-    from sb3_icvf.probes import advantage_weight_stats
 
     if arm not in ARMS or ARMS[arm].learner == "bc":
         raise ValueError(f"trained_unit_probe reads an IQL unit; {arm!r} is not one (arms: {sorted(ARMS)})")
@@ -637,18 +631,38 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     env = make_env(cfg.data)
     model = IQL.load(final, env=env, device="cpu")
     env.close()
-    policy = model.policy
-    policy.set_training_mode(False)
+    model.policy.set_training_mode(False)
+    return model
 
-    def batched(fn: Callable[..., th.Tensor], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        out = []
-        with th.no_grad():
-            for i in range(0, len(obs), 512):
-                args = [policy.obs_to_tensor(obs[i : i + 512])[0]]
-                if actions is not None:
-                    args.append(th.as_tensor(actions[i : i + 512]))
-                out.append(fn(*args).numpy())
-        return np.concatenate(out)
+
+def _batched(policy: Any, fn: Callable[..., Any], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+    """``fn`` of a policy's heads over ``obs`` (and ``actions``) in chunks of 512, without gradients."""
+    import torch as th
+
+    out = []
+    with th.no_grad():
+        for i in range(0, len(obs), 512):
+            args = [policy.obs_to_tensor(obs[i : i + 512])[0]]
+            if actions is not None:
+                args.append(th.as_tensor(actions[i : i + 512]))
+            out.append(fn(*args).numpy())
+    return np.concatenate(out)
+
+
+def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096,
+                       against: str | None = None) -> dict[str, float]:
+    """What a finished IQL unit learned: how its V(s) tracks the Gripper data's held-out discounted returns
+    (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
+    weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). With
+    ``against`` (another arm), ``actor_gap``: the mean |action difference| of the two arms' actors (same seed)
+    on the held-out frames. It reads the units' kept models: the experiment must have run them."""
+    from sb3_icvf.probes import advantage_weight_stats
+
+    model = _finished_iql(cfg, arm, seed)
+    policy = model.policy
+
+    def batched(fn: Callable[..., Any], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        return _batched(policy, fn, obs, actions)
 
     mixed, keep, test, raw = _probe_rows(cfg)
     returns = discounted_returns(mixed, model.gamma)[keep][test]
@@ -668,6 +682,10 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     if expert is not None:
         stats["expert_share"], stats["expert_weight_share"] = stats.pop("marked_share"), stats.pop(
             "marked_weight_share")
+    if against is not None and against != arm:
+        other = _finished_iql(cfg, against, seed).policy
+        gap = np.abs(batched(policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test]))
+        stats["actor_gap"] = float(gap.mean())
     return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
 
 
