@@ -9,7 +9,7 @@
 # embodiment_swap_pixels.yml.
 name: embodiment_swap_pixels_cpu
 seeds: [0, 1, 2]
-arms: [none, icvf_cross, icvf_same, oracle]
+arms: [none, bc_subsample, icvf_cross, icvf_same, oracle]
 cache_dir: results/cache/embodiment_swap
 workers: 2
 data:
