@@ -6,7 +6,8 @@
 # each), one IQL unit of 5k steps with its two 50-episode evaluations 31-32 min (about 2.6 steps/s), the
 # oracle's 8k steps 53 min. So the whole run (12 units) needs about 4.3 hours on 2 cores so shared, and a session
 # that gives it 2 hours finishes one seed; the units resume from their checkpoints. The GPU-sized run is
-# embodiment_swap_pixels.yml.
+# embodiment_swap_pixels.yml. `bc_subsample` (behaviour cloning on the same 10k labelled frames: IQL's actor
+# with every weight 1) joined after the first 12 units, as the control that says whether any V's weighting helps.
 name: embodiment_swap_pixels_cpu
 seeds: [0, 1, 2]
 arms: [none, bc_subsample, icvf_cross, icvf_same, oracle]
