@@ -73,6 +73,14 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
         trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
     with pytest.raises(SystemExit):
         trained_unit_probe.main(["--config", str(conf), "--against", "nope"])
+    # a reference arm without a kept model drops only the gap, not the unit
+    from sb3_icvf.experiments.common import final_model_path
+
+    kept = final_model_path(Path(cfg.cache_dir) / "iql" / f"none-s0-{es.unit_key(cfg, 'none', 0)}.zip")
+    kept.rename(kept.with_suffix(".moved"))
+    alone = trained_unit_probe.main(["--config", str(conf), "--arms", "icvf_cross", "--seeds", "0", "--rows", "64",
+                                     "--against", "none"])
+    assert "actor_gap" not in alone["icvf_cross-s0"] and alone["icvf_cross-s0"]["ess_fraction"] > 0
     with pytest.raises(SystemExit):  # before the experiment: its representations are not there
         value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
     with pytest.raises(SystemExit):  # a CNN end to end needs frames

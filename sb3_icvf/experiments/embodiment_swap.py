@@ -655,7 +655,8 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
     weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). With
     ``against`` (another arm), ``actor_gap``: the mean |action difference| of the two arms' actors (same seed)
-    on the held-out frames. It reads the units' kept models: the experiment must have run them."""
+    on the held-out frames, left out where that arm has no kept model. It reads the units' kept models: the
+    experiment must have run them."""
     from sb3_icvf.probes import advantage_weight_stats
 
     model = _finished_iql(cfg, arm, seed)
@@ -683,9 +684,13 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
         stats["expert_share"], stats["expert_weight_share"] = stats.pop("marked_share"), stats.pop(
             "marked_weight_share")
     if against is not None and against != arm:
-        other = _finished_iql(cfg, against, seed).policy
-        gap = np.abs(batched(policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test]))
-        stats["actor_gap"] = float(gap.mean())
+        try:
+            other = _finished_iql(cfg, against, seed).policy
+        except FileNotFoundError:  # the reference unit has no kept model: the rest still says something
+            other = None
+        if other is not None:
+            gap = np.abs(batched(policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test]))
+            stats["actor_gap"] = float(gap.mean())
     return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
 
 
