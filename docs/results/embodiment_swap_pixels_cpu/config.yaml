@@ -4,10 +4,7 @@ seeds:
 - 1
 - 2
 arms:
-- none
-- icvf_cross
-- icvf_same
-- oracle
+- bc_subsample
 data:
   obs: Pixels
   variant: TestLayout
@@ -28,6 +25,7 @@ pretrain:
     augmentation:
       pad: 4
   per_seed: false
+  seed: null
 downstream:
   transitions: 10000
   steps: 5000
