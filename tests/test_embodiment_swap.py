@@ -73,6 +73,8 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
         trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
     with pytest.raises(SystemExit):
         trained_unit_probe.main(["--config", str(conf), "--against", "nope"])
+    with pytest.raises(ValueError, match="not one"):  # behaviour cloning has no advantage weights to read
+        es.trained_unit_probe(cfg, "bc_expert", 0)
     # a reference arm without a kept model drops only the gap, not the unit
     from sb3_icvf.experiments.common import final_model_path
 

@@ -398,11 +398,14 @@ def evaluate(model: Any, cfg: SwapConfig) -> tuple[float, float]:
     return float(scores.mean()), float(scores.std())
 
 
-def labelled_data(cfg: SwapConfig, arm: str, seed: int) -> OfflineDataset:
-    expert, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+def labelled_data(cfg: SwapConfig, arm: str, seed: int, mixed: OfflineDataset | None = None) -> OfflineDataset:
+    """The arm's labelled Gripper data; ``mixed`` (the Gripper's expert + suboptimal data, already loaded)
+    saves reading it again."""
     kind = ARMS[arm].labelled
-    if kind == "expert":
-        return expert
+    if kind == "expert" or mixed is None:
+        expert, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+        if kind == "expert":
+            return expert
     if kind == "all":
         return mixed
     return mixed.subsample(cfg.downstream.transitions, by="transition", seed=seed)
@@ -661,36 +664,32 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
 
     model = _finished_iql(cfg, arm, seed)
     policy = model.policy
-
-    def batched(fn: Callable[..., Any], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        return _batched(policy, fn, obs, actions)
-
     mixed, keep, test, raw = _probe_rows(cfg)
     returns = discounted_returns(mixed, model.gamma)[keep][test]
-    v = batched(policy.value, raw[test])
-    data = labelled_data(cfg, arm, seed)
-    idx = np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False)
-    batch = data.get(np.sort(idx))
+    v = _batched(policy, policy.value, raw[test])
+    data = labelled_data(cfg, arm, seed, mixed=mixed)
+    idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False))
+    batch = data.get(idx)
     obs, act = batch["observations"], batch["actions"].astype(np.float32)
-    q = batched(lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
-    adv = q - batched(policy.value, obs)
+    q = _batched(policy, lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
+    adv = q - _batched(policy, policy.value, obs)
     frames = data.passive()  # load_embodiment puts the expert's data first: does the weighting prefer it?
     expert = None
     if frames.sources is not None and len(frames.source_names or ()) > 1:
-        expert = frames.sources[data.transition_rows[np.sort(idx)]] == 0
+        expert = frames.sources[data.transition_rows[idx]] == 0
     r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 0 else 0.0
     stats = advantage_weight_stats(adv, model.temperature, model.max_weight, marked=expert)
     if expert is not None:
-        stats["expert_share"], stats["expert_weight_share"] = stats.pop("marked_share"), stats.pop(
-            "marked_weight_share")
+        stats["expert_share"] = stats.pop("marked_share")
+        stats["expert_weight_share"] = stats.pop("marked_weight_share")
     if against is not None and against != arm:
         try:
             other = _finished_iql(cfg, against, seed).policy
         except FileNotFoundError:  # the reference unit has no kept model: the rest still says something
             other = None
         if other is not None:
-            gap = np.abs(batched(policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test]))
-            stats["actor_gap"] = float(gap.mean())
+            gap = _batched(policy, policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test])
+            stats["actor_gap"] = float(np.abs(gap).mean())
     return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
 
 
