@@ -1,7 +1,9 @@
 """CQL on top of sb3-contrib's QR-DQN, trained offline.
 
-Loss = quantile Huber loss + ``cql_alpha * mean(logsumexp_a Q(s, a) - Q(s, a_data))`` with Q the
-mean over quantiles (Kumar et al. 2020, the Atari QR-DQN variant). Target updates happen inside
+Loss = ``td_weight`` x quantile Huber loss + ``cql_alpha * mean(logsumexp_a Q(s, a) - Q(s, a_data))`` with Q
+the mean over quantiles (Kumar et al. 2020, the Atari QR-DQN variant). The CQL term is the cross-entropy of the
+data's action under softmax(Q), so ``td_weight=0, cql_alpha=1`` is behaviour cloning with the same network.
+``n_step > 1`` bootstraps from n-step returns within an episode (SB3's ``NStepReplayBuffer`` convention). Target updates happen inside
 ``train()``: QRDQN only syncs its target from ``collect_rollouts``, which offline training never calls.
 """
 
@@ -41,6 +43,9 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
     :param gamma: discount.
     :param target_update_interval: gradient steps between target updates.
     :param max_grad_norm: gradient clipping (QRDQN's default is none).
+    :param td_weight: weight of the quantile TD loss (0 with ``cql_alpha=1``: behaviour cloning; the target
+        network is then never evaluated).
+    :param n_step: rewards summed before bootstrapping (1: one-step TD; sparse-reward games learn faster with 3).
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added each step (0 = off; 10 in the paper's Atari runs).
     :param kwargs: passed to ``QRDQN`` (policy_kwargs, tensorboard_log, verbose, seed, device, ...).
@@ -59,6 +64,8 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
         gamma: float = 0.99,
         target_update_interval: int = 2000,
         max_grad_norm: float | None = None,
+        td_weight: float = 1.0,
+        n_step: int = 1,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
         _init_setup_model: bool = True,
@@ -68,7 +75,15 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
             raise ValueError(f"cql_alpha must be >= 0, got {cql_alpha}")
         if not 0.0 <= eval_epsilon <= 1.0:
             raise ValueError(f"eval_epsilon must lie in [0, 1], got {eval_epsilon}")
+        if td_weight < 0:
+            raise ValueError(f"td_weight must be >= 0, got {td_weight}")
+        if td_weight == 0 and cql_alpha == 0:
+            raise ValueError("td_weight and cql_alpha are both 0: the loss would be empty")
+        if isinstance(n_step, bool) or int(n_step) != n_step or n_step < 1:
+            raise ValueError(f"n_step must be a positive integer, got {n_step!r}")
         self.cql_alpha = cql_alpha
+        self.td_weight = float(td_weight)
+        self.n_step = int(n_step)
         self.eval_epsilon = eval_epsilon
         self.representation_alpha = representation_alpha
         kwargs["policy_kwargs"] = fused_adam_kwargs(kwargs.get("policy_kwargs"), batch_size)
@@ -104,18 +119,23 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
         losses, cql_terms = [], []
         for _ in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-            with th.no_grad():
-                next_quantiles = self.quantile_net_target(data.next_observations)
-                next_actions = next_quantiles.mean(dim=1, keepdim=True).argmax(dim=2, keepdim=True)
-                next_quantiles = next_quantiles.gather(2, next_actions.expand(batch_size, self.n_quantiles, 1)).squeeze(2)
-                target = data.rewards + (1 - data.dones) * self.gamma * next_quantiles
             all_quantiles = self.quantile_net(data.observations)  # (B, n_quantiles, n_actions)
             actions = data.actions.long()  # (B, 1)
-            current = all_quantiles.gather(2, actions[..., None].expand(batch_size, self.n_quantiles, 1)).squeeze(2)
-            loss = quantile_huber_loss(current, target, sum_over_quantiles=True)
+            if self.td_weight > 0:
+                with th.no_grad():
+                    next_quantiles = self.quantile_net_target(data.next_observations)
+                    next_actions = next_quantiles.mean(dim=1, keepdim=True).argmax(dim=2, keepdim=True)
+                    next_quantiles = next_quantiles.gather(
+                        2, next_actions.expand(batch_size, self.n_quantiles, 1)).squeeze(2)
+                    discount = self.gamma if data.discounts is None else data.discounts
+                    target = data.rewards + (1 - data.dones) * discount * next_quantiles
+                current = all_quantiles.gather(2, actions[..., None].expand(batch_size, self.n_quantiles, 1)).squeeze(2)
+                loss = quantile_huber_loss(current, target, sum_over_quantiles=True)
+            else:
+                loss = all_quantiles.new_zeros(())
             q_values = all_quantiles.mean(dim=1)  # (B, n_actions)
             cql = (th.logsumexp(q_values, dim=1) - q_values.gather(1, actions).squeeze(1)).mean()
-            total = loss + self.cql_alpha * cql
+            total = self.td_weight * loss + self.cql_alpha * cql
             if self.regularizer is not None:
                 total = total + self.regularizer.loss()
             self.policy.optimizer.zero_grad()

@@ -26,13 +26,29 @@ class DatasetReplayBuffer:
     Frames are gathered from the dataset's single copy at sampling time (no second copy of next
     observations, no per-transition Python loop). Box actions are rescaled to [-1, 1], as SB3's
     off-policy algorithms store them for squashed policies.
+
+    With ``n_step > 1`` each sample is an n-step transition, as SB3's ``NStepReplayBuffer`` gives it:
+    the discounted sum of up to ``n_step`` rewards of the same episode, the observation after the last
+    of them, its termination, and ``discounts = gamma ** k`` (k: the steps summed, fewer at an episode's end).
     """
 
-    def __init__(self, dataset: Any, action_space: spaces.Space, device: th.device, seed: int | None = None) -> None:
+    def __init__(self, dataset: Any, action_space: spaces.Space, device: th.device, seed: int | None = None,
+                 n_step: int = 1, gamma: float = 0.99) -> None:
+        if isinstance(n_step, bool) or int(n_step) != n_step or n_step < 1:
+            raise ValueError(f"n_step must be a positive integer, got {n_step!r}")
         self.dataset = dataset
         self.action_space = action_space
         self.device = device
         self.rng = np.random.default_rng(seed)
+        self.n_step = int(n_step)
+        self.gamma = float(gamma)
+        self._left: np.ndarray | None = None  # per transition: transitions left in its episode, itself included
+        if self.n_step > 1:
+            rows = np.asarray(dataset.transition_rows)
+            breaks = np.r_[rows[1:] != rows[:-1] + 1, True]  # True at the last transition of each episode
+            ends = np.flatnonzero(breaks)
+            idx = np.arange(len(rows))
+            self._left = ends[np.searchsorted(ends, idx)] - idx + 1
         self._scale: tuple[np.ndarray, np.ndarray] | None = None
         if isinstance(action_space, spaces.Box) and np.all(np.isfinite(action_space.low)) and np.all(
             np.isfinite(action_space.high)
@@ -44,9 +60,27 @@ class DatasetReplayBuffer:
     def size(self) -> int:
         return len(self.dataset)
 
+    def _n_step(self, idx: np.ndarray, batch: dict[str, np.ndarray]) -> th.Tensor:
+        """Turn ``batch`` (one-step, at ``idx``) into n-step transitions in place; returns the discounts."""
+        assert self._left is not None
+        k = np.minimum(self.n_step, self._left[idx])  # steps summed per sample (>= 1)
+        offsets = np.arange(self.n_step)
+        mask = offsets[None, :] < k[:, None]
+        steps = np.where(mask, idx[:, None] + offsets[None, :], idx[:, None])
+        rewards = np.asarray(self.dataset.rewards, dtype=np.float32)[steps] * mask
+        batch["rewards"] = (rewards * (self.gamma ** offsets[None, :]).astype(np.float32)).sum(1)
+        last = idx + k - 1
+        later = k > 1
+        if later.any():
+            tail = self.dataset.get(last[later])
+            batch["next_observations"][later] = tail["next_observations"]
+            batch["dones"][later] = tail["dones"]
+        return th.as_tensor((self.gamma ** k).astype(np.float32).reshape(-1, 1), device=self.device)
+
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
         idx = self.rng.integers(0, len(self.dataset), size=batch_size)
         batch = self.dataset.get(idx)
+        discounts = self._n_step(idx, batch) if self.n_step > 1 else None
         actions = np.asarray(batch["actions"])
         if isinstance(self.action_space, spaces.Discrete):
             actions = actions.reshape(batch_size, 1)
@@ -65,6 +99,7 @@ class DatasetReplayBuffer:
             next_observations=to(batch["next_observations"]),
             dones=to(np.asarray(batch["dones"], dtype=np.float32).reshape(batch_size, 1)),
             rewards=to(np.asarray(batch["rewards"], dtype=np.float32).reshape(batch_size, 1)),
+            discounts=discounts,
         )
 
 
@@ -113,7 +148,9 @@ class OfflineAlgorithmMixin:
         """Attach the offline dataset (checked against the model's spaces) that ``learn`` trains on."""
         self._check_dataset(dataset)
         self.dataset = dataset
-        self.replay_buffer = DatasetReplayBuffer(dataset, self.action_space, self.device, self.seed)  # type: ignore[assignment]
+        self.replay_buffer = DatasetReplayBuffer(  # type: ignore[assignment]
+            dataset, self.action_space, self.device, self.seed, n_step=getattr(self, "n_step", 1),
+            gamma=float(getattr(self, "gamma", 0.99)))
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "dataset", "passive_dataset", "regularizer"]  # type: ignore[misc]

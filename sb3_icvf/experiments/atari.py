@@ -63,6 +63,9 @@ from sb3_icvf.probes import feature_spread
 
 MODES = ("frozen", "finetuned", "regularised")
 LABELS = ("labelled", "oracle", "rlv")
+LEARNERS = ("cql", "bc")
+#: CQLQRDQN keywords that make it behaviour cloning (the CQL term is the cross-entropy under softmax(Q))
+BC_KWARGS: dict[str, float] = {"td_weight": 0.0, "cql_alpha": 1.0}
 #: The modules whose source decides each stage's output (their hash names its cache files).
 STAGE_CODE: dict[str, tuple[str, ...]] = {
     "data": ("envs.atari", "sb3_icvf.collect.atari", "sb3_icvf.data.videos", "sb3_icvf.data.dqn_replay"),
@@ -86,6 +89,9 @@ class ArmSpec:
     #: transitions plus the videos' frames with actions and rewards from RLV's models fitted on them)
     data: str = "labelled"
     description: str = ""
+    #: "cql" (CQL QR-DQN) or "bc" (the same network trained by cross-entropy on the data's actions alone:
+    #: CQLQRDQN with td_weight 0 and cql_alpha 1; what the labelled actions allow without any value learning)
+    learner: str = "cql"
 
 
 ARMS: dict[str, ArmSpec] = {
@@ -94,6 +100,8 @@ ARMS: dict[str, ArmSpec] = {
     "icvf_frozen": ArmSpec("icvf", mode="frozen", description="ICVF, representation frozen"),
     "icvf_finetuned": ArmSpec("icvf", mode="finetuned", description="ICVF, finetuned without the regulariser"),
     "icvf_regularised": ArmSpec("icvf", mode="regularised", description="ICVF, finetuned with alpha x ICVF loss"),
+    "bc": ArmSpec(None, mode="finetuned", learner="bc",
+                  description="behaviour cloning on the labelled transitions (the same network, randomly initialised)"),
     "oracle": ArmSpec(None, mode="finetuned", data="oracle",
                       description="CQL QR-DQN on the videos' play with its true actions and rewards"),
     **{m: ArmSpec(m, description=f"{m} representation") for m in ("vip", "cpc", "curl", "apv")},
@@ -106,8 +114,9 @@ def register_arm(name: str, spec: ArmSpec) -> None:
     """Add an arm that configs can then name in ``arms``."""
     if name in ARMS:
         raise ValueError(f"arm {name!r} is already registered")
-    if spec.data not in LABELS or (spec.mode is not None and spec.mode not in MODES):
-        raise ValueError(f"bad arm spec {spec}: data must be one of {LABELS}, mode one of {MODES} or None")
+    if spec.data not in LABELS or (spec.mode is not None and spec.mode not in MODES) or spec.learner not in LEARNERS:
+        raise ValueError(f"bad arm spec {spec}: data must be one of {LABELS}, mode one of {MODES} or None, "
+                         f"learner one of {LEARNERS}")
     ARMS[name] = spec
 
 
@@ -608,9 +617,11 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
         extra = {"passive_dataset": PassiveDataset.from_npz(passive_path(cfg, game)),
                  "representation_alpha": setting["alpha"]}
 
+    learner_kwargs = {**cfg.downstream.cql, **(BC_KWARGS if ARMS[arm].learner == "bc" else {})}
+
     def build() -> Any:
         return CQLQRDQN("CnnPolicy", env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
-                        **cfg.downstream.cql, **extra)
+                        **learner_kwargs, **extra)
 
     def resume(partial: Path) -> Any:
         model = CQLQRDQN.load(partial, env=env, device="cpu")
