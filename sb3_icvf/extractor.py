@@ -55,6 +55,9 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         phi(s) is returned as ``(phi(s) - mean) / std``, a fixed affine map (kept with the model). A phi
         whose values barely move between the states of a task (a Nature CNN on Pong frames varies by
         about 1e-4 around 0.1) otherwise hands the policy head an almost constant input.
+    :param include_state: return ``[flatten(s), phi(s)]`` (flat ``Box`` observations only): heads that read
+        phi alone can lose what the raw state carries exactly (a heading to a hundredth of a radian, say);
+        with the state beside it they keep it and gain the representation. ``phi_dim`` is phi's own size.
     """
 
     def __init__(
@@ -65,7 +68,13 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         member: int = 0,
         spec: dict[str, Any] | None = None,
         standardize: dict[str, Any] | None = None,
+        include_state: bool = False,
     ) -> None:
+        if include_state and (not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 1):
+            raise ValueError(
+                "include_state=True needs a flat Box observation space (a State observation), got "
+                f"{observation_space}; images have no compact raw form to put beside phi"
+            )
         path = Path(checkpoint)
         ckpt = None
         if path.exists() or spec is None:
@@ -88,7 +97,10 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
             raise ValueError(f"member must lie in [0, {network.ensemble_size}), got {member}")
         if ckpt is not None:
             network.load_state_dict(ckpt["network"])
-        super().__init__(observation_space, features_dim=int(network.features_dim))
+        self.phi_dim = int(network.features_dim)
+        state_dim = int(observation_space.shape[0]) if include_state else 0
+        super().__init__(observation_space, features_dim=state_dim + self.phi_dim)
+        self.include_state = bool(include_state)
         self.encoder = network.encoder
         self.phi = getattr(network, "phi", None)  # None: a method whose representation is its encoder
         self.member = member
@@ -97,7 +109,7 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         self.spec = spec
         mean = std = None
         if standardize is not None:
-            mean, std = _check_standardize(standardize, self.features_dim)
+            mean, std = _check_standardize(standardize, self.phi_dim)
         self.register_buffer("feature_mean", mean)  # None (no standardising) registers nothing to save
         self.register_buffer("feature_inv_std", None if std is None else 1.0 / std)
         if freeze:
@@ -119,6 +131,8 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
         x = x if self.phi is None else self.phi.forward_member(x, self.member)
         if self.feature_mean is not None:
             x = (x - self.feature_mean) * self.feature_inv_std
+        if self.include_state:
+            x = th.cat([observations.flatten(1).float(), x], dim=1)
         return x
 
 
@@ -163,7 +177,7 @@ ICVFFeaturesExtractor = PretrainedFeaturesExtractor
 
 
 def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
-                          standardize: dict[str, Any] | None = None) -> dict[str, Any]:
+                          standardize: dict[str, Any] | None = None, include_state: bool = False) -> dict[str, Any]:
     """``features_extractor_kwargs`` for :class:`PretrainedFeaturesExtractor` with the checkpoint's architecture
     recorded now, so a saved model rebuilds the extractor from its zip alone."""
     kwargs = {
@@ -174,15 +188,17 @@ def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True,
     }
     if standardize is not None:
         kwargs["standardize"] = standardize
+    if include_state:
+        kwargs["include_state"] = True
     return kwargs
 
 
 def icvf_policy_kwargs(
     checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
-    standardize: dict[str, Any] | None = None, **policy_kwargs: Any
+    standardize: dict[str, Any] | None = None, include_state: bool = False, **policy_kwargs: Any
 ) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (plus any other ``policy_kwargs``), its spec
-    recorded up front so ``Algo.load`` works after the checkpoint file is deleted."""
+    """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (``[s, phi(s)]`` with ``include_state``; plus any
+    other ``policy_kwargs``), its spec recorded up front so ``Algo.load`` works after the checkpoint is deleted."""
     taken = sorted({"features_extractor_class", "features_extractor_kwargs"} & set(policy_kwargs))
     if taken:
         raise TypeError(f"icvf_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
@@ -190,7 +206,7 @@ def icvf_policy_kwargs(
         **policy_kwargs,
         "features_extractor_class": PretrainedFeaturesExtractor,
         "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member,
-                                                           standardize=standardize),
+                                                           standardize=standardize, include_state=include_state),
     }
 
 

@@ -1,58 +1,43 @@
-"""``StateAndPretrainedExtractor``: the raw (flat) observation beside a pretrained phi(s), ``[s, phi(s)]``.
+"""Deprecated: ``[s, phi(s)]`` is ``PretrainedFeaturesExtractor(..., include_state=True)`` now.
 
-A learner whose heads read phi(s) alone can lose what the raw state carries exactly (a heading the actor needs
-to a hundredth of a radian, say); with ``[s, phi(s)]`` the heads keep the state and gain the representation.
-For flat (State) observations only; images have no compact raw form to append.
-
-    model = IQL("MlpPolicy", env, dataset=data,
-                policy_kwargs=state_and_pretrained_policy_kwargs("icvf.pt", share_features_extractor=True))
+The old names still work (models saved with them load) and warn with the new spelling.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
-import torch as th
 
-from sb3_icvf.extractor import PretrainedFeaturesExtractor, icvf_extractor_kwargs
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 
 
-class StateAndPretrainedExtractor(PretrainedFeaturesExtractor):
-    """``[flatten(s), phi(s)]``: the observation, then the checkpoint's representation (frozen or finetuned).
-
-    Takes :class:`PretrainedFeaturesExtractor`'s arguments; the observation space must be a flat ``Box``.
-    """
+class _StateAndPretrainedExtractor(PretrainedFeaturesExtractor):
+    """``PretrainedFeaturesExtractor`` with ``include_state=True`` (what models saved under the old name load)."""
 
     def __init__(self, observation_space: gym.spaces.Box, checkpoint: str | os.PathLike, **kwargs: Any) -> None:
-        if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 1:
-            raise ValueError(
-                "StateAndPretrainedExtractor needs a flat Box observation space (a State observation), got "
-                f"{observation_space}; for images use PretrainedFeaturesExtractor"
-            )
-        super().__init__(observation_space, checkpoint, **kwargs)
-        self.phi_dim = self._features_dim
-        self._features_dim = int(np.prod(observation_space.shape)) + self.phi_dim
-
-    def forward(self, observations: th.Tensor) -> th.Tensor:
-        return th.cat([observations.flatten(1).float(), super().forward(observations)], dim=1)
+        kwargs.pop("include_state", None)
+        super().__init__(observation_space, checkpoint, include_state=True, **kwargs)
 
 
-def state_and_pretrained_policy_kwargs(
-    checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0, **policy_kwargs: Any
-) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` whose extractor is ``[s, phi(s)]`` of ``checkpoint`` (architecture recorded, so
-    ``Algo.load`` works without the checkpoint file), plus any other ``policy_kwargs``."""
-    taken = sorted({"features_extractor_class", "features_extractor_kwargs"} & set(policy_kwargs))
-    if taken:
-        raise TypeError(f"state_and_pretrained_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
-    return {
-        **policy_kwargs,
-        "features_extractor_class": StateAndPretrainedExtractor,
-        "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member),
-    }
+def _state_and_pretrained_policy_kwargs(checkpoint: str | os.PathLike, **kwargs: Any) -> dict[str, Any]:
+    """``pretrained_policy_kwargs(checkpoint, include_state=True, ...)``."""
+    return pretrained_policy_kwargs(checkpoint, include_state=True, **kwargs)
 
 
-__all__ = ["StateAndPretrainedExtractor", "state_and_pretrained_policy_kwargs"]
+_DEPRECATED = {
+    "StateAndPretrainedExtractor": (_StateAndPretrainedExtractor,
+                                    "sb3_icvf.PretrainedFeaturesExtractor(..., include_state=True)"),
+    "state_and_pretrained_policy_kwargs": (_state_and_pretrained_policy_kwargs,
+                                           "sb3_icvf.pretrained_policy_kwargs(..., include_state=True)"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _DEPRECATED:
+        value, new = _DEPRECATED[name]
+        warnings.warn(f"sb3_icvf.extractor_concat.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -34,7 +34,7 @@ _SHARED_STREAM = 2**63  # third seed word of the stream all ranks share (ranks a
 class ICVFConfig:
     """Every ICVF setting; defaults are the authors' release (state/maze config)."""
 
-    encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN) or "impala"; shared by all heads
+    encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN), "impala" or "nature_release"; shared by all heads
     encoder_kwargs: dict = field(default_factory=dict)  # passed to the encoder constructor
     hidden_dims: tuple[int, ...] = (256, 256)  # phi, psi and T MLPs; d = hidden_dims[-1]
     variant: str = "multilinear"  # "multilinear", "no_intent" (single-intent ablation) or "monolithic"

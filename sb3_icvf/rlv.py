@@ -72,7 +72,7 @@ class TransitionNet(nn.Module):
     """An encoder on s and s' (shared weights) and an MLP on [phi(s), phi(s') - phi(s), extra] -> outputs.
 
     Vector observations are standardised with the fitting data's statistics (kept as buffers); images are
-    SB3-preprocessed (divided by 255) and go through the encoder ("nature" or "impala").
+    SB3-preprocessed (divided by 255) and go through the encoder ("nature", "impala" or "nature_release").
     """
 
     def __init__(
@@ -251,7 +251,8 @@ def fit_inverse_model(
 ) -> InverseModel:
     """Fit p(a | s, s') on actionful transitions: classification for Discrete, regression for Box actions.
 
-    ``encoder``: "mlp" (vectors, the default for them), "nature" (the default for images) or "impala".
+    ``encoder``: "mlp" (vectors, the default for them), "nature" (the default for images), "impala" or
+    "nature_release".
     The returned model's ``losses`` holds the training loss of every step.
     """
     actionful = _check_actionful(actionful, "fit_inverse_model")

@@ -8,7 +8,7 @@ import torch as th
 import torch.nn.functional as F
 
 from sb3_icvf.data import PassiveDataset
-from sb3_icvf.data.augment import ImageAugmentation
+from sb3_icvf.data.augment import PAD_MODES, ImageAugmentation
 from sb3_icvf.icvf import ICVF, ICVFConfig
 
 
@@ -141,3 +141,106 @@ def test_icvf_augmentation_errors() -> None:
     with pytest.raises(ValueError, match="augmentation needs image observations"):
         ICVF(vectors, augmentation={"pad": 1})
     assert ICVF(vectors, augmentation={"pad": 0}).augmentation is None  # the identity needs no images
+
+
+# ------------------------------------------------------------------------------- per-batch crop (crop_mode)
+
+
+def _marked(b: int = 32, c: int = 3, h: int = 12, w: int = 10) -> tuple[th.Tensor, th.Tensor]:
+    """A zero batch with one marker pixel (value 1) per sample at a distinct interior position, and the positions."""
+    rng = np.random.default_rng(0)
+    where = th.as_tensor(np.stack([rng.integers(3, h - 3, b), rng.integers(3, w - 3, b)], 1))
+    x = th.zeros((b, c, h, w))
+    x[th.arange(b), :, where[:, 0], where[:, 1]] = 1.0
+    return x, where
+
+
+def _marker_shifts(out: th.Tensor, where: th.Tensor) -> set[tuple[int, int]]:
+    """The (dy, dx) each sample's marker moved by (asserting it is still there, once per channel)."""
+    shifts = set()
+    for i in range(len(out)):
+        hits = (out[i] == 1.0).nonzero()
+        assert len(hits) == out.shape[1] and (hits[:, 1:] == hits[0, 1:]).all()
+        shifts.add((int(hits[0, 1] - where[i, 0]), int(hits[0, 2] - where[i, 1])))
+    return shifts
+
+
+@pytest.mark.parametrize("pad_mode", ["replicate", "constant"])
+def test_batch_crop_shifts_every_image_by_the_same_offset(pad_mode: str) -> None:
+    x, where = _marked()
+    aug = ImageAugmentation(pad=3, pad_mode=pad_mode, crop_mode="batch")
+    offsets = set()
+    for seed in range(12):
+        out = aug(x, _gen(seed))
+        assert out.shape == x.shape and out.dtype == x.dtype
+        (shift,) = _marker_shifts(out, where)  # one shift for the whole batch
+        offsets.add(shift)
+        padded = F.pad(x, (3, 3, 3, 3), mode=pad_mode)
+        dy, dx = 3 - shift[0], 3 - shift[1]
+        assert th.equal(out, padded[:, :, dy : dy + x.shape[2], dx : dx + x.shape[3]])
+    assert len(offsets) > 1 and all(abs(dy) <= 3 and abs(dx) <= 3 for dy, dx in offsets)  # drawn per call
+    assert len(_marker_shifts(ImageAugmentation(pad=3, pad_mode=pad_mode)(x, _gen(0)), where)) > 1  # per sample
+
+
+def test_batch_crop_keeps_per_sample_jitter_and_the_gather_path_agrees() -> None:
+    x = _batch(b=32)
+    aug = ImageAugmentation(pad=2, brightness=0.2, crop_mode="batch")
+    out = aug(x, _gen(5))
+    assert th.equal(out, aug(x, _gen(5))) and not th.equal(out, aug(x, _gen(6)))
+    offsets = th.randint(0, 5, (2, 1), generator=_gen(9))
+    sliced = aug._shift(x, offsets)  # CPU: one slice of the padded batch
+    gathered = aug._shift(x, offsets.expand(2, 32).contiguous())  # the per-sample gather other devices take
+    assert th.equal(sliced, gathered)
+    for mode in PAD_MODES:
+        one = ImageAugmentation(pad=2, pad_mode=mode)
+        assert th.equal(one._shift(x, offsets), one._shift(x, offsets.expand(2, 32).contiguous()))
+
+
+def test_per_sample_crop_matches_crop_after_pad() -> None:
+    """The default path (a clamped-index gather for replicate) picks the same pixels as padding then cropping."""
+    x = _batch(b=24, c=4, h=9, w=11)
+    for mode in PAD_MODES:
+        for p in (1, 4, 12):  # a pad wider than the frame too
+            offsets = th.randint(0, 2 * p + 1, (2, 24), generator=_gen(p))
+            out = ImageAugmentation(pad=p, pad_mode=mode)._shift(x, offsets)
+            padded = F.pad(x, (p, p, p, p), mode=mode)
+            expected = th.stack([padded[i, :, dy : dy + 9, dx : dx + 11] for i, (dy, dx) in enumerate(offsets.T.tolist())])
+            assert th.equal(out, expected), (mode, p)
+
+
+def test_jitter_leaves_the_input_untouched_without_a_shift() -> None:
+    x = _batch()
+    before = x.clone()
+    out = ImageAugmentation(contrast=0.3, brightness=0.2)(x, _gen(1))
+    assert th.equal(x, before) and not th.equal(out, x)
+
+
+def test_crop_mode_validation_and_dict_form() -> None:
+    with pytest.raises(ValueError, match=r"unknown crop_mode 'image'; valid modes: \('sample', 'batch'\)"):
+        ImageAugmentation(pad=2, crop_mode="image")
+    with pytest.raises(ValueError, match="unknown crop_mode"):
+        ImageAugmentation.from_dict({"crop_mode": ["batch"]})
+    # the default is left out of the dict: configs (and checkpoints) from before the field compare equal
+    assert ImageAugmentation().to_dict() == {"pad": 0, "contrast": 0.0, "brightness": 0.0, "pad_mode": "replicate"}
+    assert ImageAugmentation(pad=8, crop_mode="sample").to_dict() == ImageAugmentation(pad=8).to_dict()
+    assert ImageAugmentation.from_dict({"pad": 8, "contrast": 0.1, "brightness": 0.1}).to_dict() == {
+        "pad": 8, "contrast": 0.1, "brightness": 0.1, "pad_mode": "replicate"
+    }
+    batch = ImageAugmentation(pad=4, crop_mode="batch")
+    assert batch.to_dict()["crop_mode"] == "batch" and ImageAugmentation.from_dict(batch.to_dict()) == batch
+    assert "crop_mode" in ImageAugmentation.field_names()
+    assert ImageAugmentation(crop_mode="batch").is_identity
+    assert ICVFConfig(augmentation={"pad": 2}).augmentation == {
+        "pad": 2, "contrast": 0.0, "brightness": 0.0, "pad_mode": "replicate"
+    }
+    assert ICVFConfig(augmentation={"pad": 2, "crop_mode": "batch"}).augmentation["crop_mode"] == "batch"
+
+
+def test_icvf_trains_with_batch_crop(tmp_path) -> None:
+    ds = _frames()
+    model = _model(ds, augmentation={"pad": 2, "crop_mode": "batch"})
+    assert model.augmentation == ImageAugmentation(pad=2, crop_mode="batch")
+    model.fit(2, log_interval=0)
+    assert np.isfinite(model.loss_history).all()
+    back = ICVF.load(model.save(tmp_path / "batch.pt"), ds)
+    assert back.augmentation == model.augmentation

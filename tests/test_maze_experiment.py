@@ -60,9 +60,9 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
     import yaml
 
     frozen = yaml.safe_load((out / "config.yaml").read_text())["code"]
-    assert set(frozen) == set(mx.STAGE_CODE)  # every process of the run keys its files by these hashes
-    other = mx.MazeConfig.from_dict({**cfg.to_dict(), "code": {**frozen, "pretrain": "0" * 12}})
-    assert mx.pretrain_path(other, "antmaze-umaze-diverse", "icvf", 0) != mx.pretrain_path(
+    assert set(frozen) == {"commit", "code"}  # the run records its provenance (never part of a key)
+    other = mx.MazeConfig.from_dict({**cfg.to_dict(), "code": {**frozen, "code": "0" * 12}})
+    assert mx.pretrain_path(other, "antmaze-umaze-diverse", "icvf", 0) == mx.pretrain_path(
         mx.MazeConfig.from_dict({**cfg.to_dict(), "code": frozen}), "antmaze-umaze-diverse", "icvf", 0)
     cfg.seeds = [0, 7]
     with pytest.raises(FileNotFoundError, match="have not run yet"):
@@ -127,8 +127,10 @@ def test_bad_input_is_named(tmp_path: Path) -> None:
         mx.MazeConfig.from_dict({"datasets": ["pointmaze-umaze"], "downstream": {"start_cell": [9, 9]}})
     with pytest.raises(ValueError, match="unknown downstream keys"):
         mx.MazeConfig.from_dict({"downstream": {"alfa": 1}})
-    with pytest.raises(ValueError, match="unknown code stages"):
-        mx.MazeConfig(code={"train": "abc"})
+    with pytest.raises(ValueError, match="pretrain settings of method 'icvf'.*hiden_dims"):
+        mx.MazeConfig.from_dict({"pretrain": {"icvf": {"hiden_dims": [8]}}})
+    with pytest.raises(ValueError, match="unknown methods \\['byol'\\]"):
+        mx.MazeConfig.from_dict({"pretrain": {"methods": {"byol": {}}}})
     with pytest.raises(FileNotFoundError, match="not collected yet"):
         mx.load_dataset(_smoke(tmp_path), "antmaze-umaze-diverse")
     from sb3_icvf.data.offline import OfflineDataset

@@ -12,6 +12,11 @@ With ``policy_kwargs=dict(share_features_extractor=True)`` one encoder serves th
 (the paper's XMagical setting, as in DrQ): the critic's loss trains it, the actor reads its features
 detached, so the actor's loss never moves it. (SB3's own SAC does the opposite when sharing: there the
 actor trains the encoder.) The target critic keeps its own encoder copy, updated by Polyak averaging.
+
+Paired arms: the policy initialises each extractor and each head (the actor's MLP, mean and log-std
+layers, every Q head) on its own seeded RNG (:class:`~sb3_icvf.algos.iql.policies.ComponentRNG`), so
+within a seed the heads start from the same parameters whichever extractor the arm uses, as long as
+their shapes match.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
+from sb3_icvf.algos.iql.policies import ComponentRNG
 from sb3_icvf.algos.offline import OfflineAlgorithmMixin
 
 
@@ -60,23 +66,45 @@ class CQLSACPolicy(SACPolicy):
 
     :param share_features_extractor: one features extractor for the critic and the actor; the critic's
         loss trains it and the actor reads it detached (not SB3's SAC semantics, where the actor trains it).
+
+    Each extractor and head is initialised on its own seeded RNG (see :class:`ComponentRNG`), so the heads'
+    initial parameters do not depend on the extractor built before them.
     """
+
+    #: the actor's heads, each re-initialised on its own RNG (``log_std`` is a plain parameter with gSDE)
+    ACTOR_HEADS: ClassVar[tuple[str, ...]] = ("latent_pi", "mu", "log_std")
 
     actor: DetachableActor
 
     def _build(self, lr_schedule: Schedule) -> None:
         # the critic always runs its extractor with gradients: it owns the encoder, shared or not
         self.critic_kwargs["share_features_extractor"] = False
-        self.actor = self.make_actor()
+        # SB3's actor and critic build their heads in one constructor; each is built on a forked RNG and its
+        # heads are then re-initialised on their own, so no head depends on the extractor's size or draws
+        rng = ComponentRNG()
+        with rng("actor.features_extractor"):
+            actor_extractor = self.make_features_extractor()
+        with rng("actor"):
+            self.actor = self.make_actor(actor_extractor)
+        for name in self.ACTOR_HEADS:
+            head = getattr(self.actor, name)
+            if isinstance(head, th.nn.Module):
+                rng.reset_parameters(head, f"actor.{name}")
         if self.share_features_extractor:
-            self.critic = self.make_critic(features_extractor=self.actor.features_extractor)
+            critic_extractor = self.actor.features_extractor
             actor_params = [p for name, p in self.actor.named_parameters() if not name.startswith("features_extractor.")]
         else:
-            self.critic = self.make_critic(features_extractor=None)
+            with rng("critic.features_extractor"):
+                critic_extractor = self.make_features_extractor()
             actor_params = list(self.actor.parameters())
+        with rng("critic"):
+            self.critic = self.make_critic(features_extractor=critic_extractor)
+        for i, q_net in enumerate(self.critic.q_networks):
+            rng.reset_parameters(q_net, f"critic.qf{i}")
         self.actor.optimizer = self.optimizer_class(actor_params, lr=lr_schedule(1), **self.optimizer_kwargs)
         self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
-        self.critic_target = self.make_critic(features_extractor=None)  # its own encoder copy
+        with rng("critic_target"):  # its draws are discarded: it starts as a copy of the critic
+            self.critic_target = self.make_critic(features_extractor=None)  # its own encoder copy
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.requires_grad_(False)
         self.critic_target.set_training_mode(False)

@@ -1,9 +1,9 @@
 """What the comparison methods share: a config base, an encoder + phi network, and row samplers.
 
 Every method trains on the same :class:`PassiveDataset` through the ICVF's trainer loop
-(:class:`sb3_icvf.pretrainer.Pretrainer`), with the same encoders (MLP, Nature, IMPALA) and a phi MLP on
-top; phi(encoder(s)) is the representation handed downstream, so the features extractor and the
-regulariser treat every method alike.
+(:class:`sb3_icvf.pretrainer.Pretrainer`), with the same encoders (MLP, Nature, IMPALA, the release's Nature
+convolutions) and a phi MLP on top; phi(encoder(s)) is the representation handed downstream, so the features
+extractor and the regulariser treat every method alike.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class BaselineConfig:
 
     METHOD: ClassVar[str] = ""
 
-    encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN) or "impala"
+    encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN), "impala" or "nature_release"
     encoder_kwargs: dict = field(default_factory=dict)  # passed to the encoder constructor
     hidden_dims: tuple[int, ...] = (256, 256)  # phi MLP on the encoder output; d = hidden_dims[-1]
     final_activation: bool = False  # ReLU after phi's last layer (the methods' own code: a linear output)

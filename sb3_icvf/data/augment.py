@@ -5,6 +5,8 @@ whole batch, with per-sample random parameters drawn from a ``torch.Generator``:
 
 1. **random shift**: pad by ``pad`` pixels (edge-replicated, as DrQ does) and crop an ``H x W`` window at an
    offset ``U{0..2 * pad}`` in each direction, so ``U(0, 2p)`` pixels come off the width and the height;
+   the offset is drawn per sample (``crop_mode="sample"``, the default) or once per call for the whole batch
+   (``crop_mode="batch"``, as the authors' JAX release crops its Atari batches);
 2. **contrast jitter**: ``j_c * (x - mean(x))`` with ``j_c ~ U(-contrast, contrast)``, the demeaned image
    scaled (the mean is per sample, over all its channels and pixels);
 3. **brightness jitter**: ``j_b ~ U(-brightness, brightness)``, an offset per sample;
@@ -24,6 +26,7 @@ import torch as th
 import torch.nn.functional as F
 
 PAD_MODES = ("replicate", "constant")
+CROP_MODES = ("sample", "batch")
 
 
 def _number(value: Any) -> float | None:
@@ -44,12 +47,16 @@ class ImageAugmentation:
     :param contrast: half-width of the contrast jitter ``j_c ~ U(-contrast, contrast)`` (0: none).
     :param brightness: half-width of the brightness jitter ``j_b ~ U(-brightness, brightness)`` (0: none).
     :param pad_mode: ``"replicate"`` (edge pixels, DrQ's choice) or ``"constant"`` (zeros).
+    :param crop_mode: ``"sample"`` (an offset per sample) or ``"batch"`` (one offset for the whole batch, drawn
+        once per call, as the release does); left out of :meth:`to_dict` at its default so the dict, hence a
+        stored config and anything hashed from it, stays as it was before the field existed.
     """
 
     pad: int = 0
     contrast: float = 0.0
     brightness: float = 0.0
     pad_mode: str = "replicate"
+    crop_mode: str = "sample"
 
     def __post_init__(self) -> None:
         pad = _number(self.pad)
@@ -63,6 +70,8 @@ class ImageAugmentation:
             object.__setattr__(self, name, value)
         if self.pad_mode not in PAD_MODES:
             raise ValueError(f"unknown pad_mode {self.pad_mode!r}; valid modes: {PAD_MODES}")
+        if self.crop_mode not in CROP_MODES:
+            raise ValueError(f"unknown crop_mode {self.crop_mode!r}; valid modes: {CROP_MODES}")
 
     @classmethod
     def field_names(cls) -> list[str]:
@@ -80,8 +89,12 @@ class ImageAugmentation:
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (what a checkpoint's config stores)."""
-        return dataclasses.asdict(self)
+        """Plain-data form (what a checkpoint's config stores); ``crop_mode`` only when not the default, so
+        configs written before it existed compare (and hash) equal."""
+        values = dataclasses.asdict(self)
+        if values["crop_mode"] == "sample":
+            del values["crop_mode"]
+        return values
 
     @property
     def is_identity(self) -> bool:
@@ -98,22 +111,43 @@ class ImageAugmentation:
             )
         if self.is_identity:
             return images
-        b, _, h, w = images.shape
+        b = images.shape[0]
         out = images
         if self.pad > 0:
-            p = self.pad
-            offsets = th.randint(0, 2 * p + 1, (2, b), generator=generator, device=images.device)
-            padded = F.pad(images, (p, p, p, p), mode=self.pad_mode)
-            # (B, C, 2p + 1, 2p + 1, H, W) view of every window; one gather picks each sample's window
-            windows = padded.unfold(2, h, 1).unfold(3, w, 1)
-            out = windows[th.arange(b, device=images.device), :, offsets[0], offsets[1]]
+            draws = b if self.crop_mode == "sample" else 1
+            offsets = th.randint(0, 2 * self.pad + 1, (2, draws), generator=generator, device=images.device)
+            out = self._shift(images, offsets)
         if self.contrast > 0.0 or self.brightness > 0.0:
             jitter = th.rand((2, b, 1, 1, 1), generator=generator, device=images.device, dtype=images.dtype)
             jitter = 2.0 * jitter - 1.0
             contrast, brightness = jitter[0] * self.contrast, jitter[1] * self.brightness
             mean = out.mean(dim=(1, 2, 3), keepdim=True)
-            out = th.addcmul(out + brightness, contrast, out - mean).clamp_(0.0, 1.0)
+            shifted = out + brightness
+            # x + j_b + j_c * (x - mean), the same ops as th.addcmul(x + j_b, j_c, x - mean) but into buffers
+            # this call owns (the crop's output is ours to overwrite; the caller's batch is not)
+            centred = out.sub_(mean) if out is not images else out - mean
+            out = shifted.addcmul_(contrast, centred).clamp_(0.0, 1.0)
         return out
 
+    def _shift(self, images: th.Tensor, offsets: th.Tensor) -> th.Tensor:
+        """The ``H x W`` window at ``offsets`` (``(2, B)``; ``(2, 1)``: one for all) of each padded image."""
+        b, c, h, w = images.shape
+        p = self.pad
+        if offsets.shape[1] == 1 and images.device.type == "cpu":  # one window: a slice (no device sync on CPU)
+            dy, dx = offsets[:, 0].tolist()
+            return F.pad(images, (p, p, p, p), mode=self.pad_mode)[:, :, dy : dy + h, dx : dx + w].contiguous()
+        offsets = offsets.expand(2, b)
+        if self.pad_mode == "replicate":
+            # edge replication is a clamp of the source index: gather each sample's window from the unpadded
+            # batch (no padded copy, one flat index per output pixel), the same pixels as crop-after-pad
+            rows = (offsets[0, :, None] - p + th.arange(h, device=images.device)).clamp_(0, h - 1)
+            cols = (offsets[1, :, None] - p + th.arange(w, device=images.device)).clamp_(0, w - 1)
+            index = (rows[:, :, None] * w + cols[:, None, :]).view(b, 1, h * w).expand(b, c, h * w)
+            return images.reshape(b, c, h * w).gather(2, index).view(b, c, h, w)
+        padded = F.pad(images, (p, p, p, p), mode=self.pad_mode)
+        # (B, C, 2p + 1, 2p + 1, H, W) view of every window; one gather picks each sample's window
+        windows = padded.unfold(2, h, 1).unfold(3, w, 1)
+        return windows[th.arange(b, device=images.device), :, offsets[0], offsets[1]]
 
-__all__ = ["PAD_MODES", "ImageAugmentation"]
+
+__all__ = ["CROP_MODES", "PAD_MODES", "ImageAugmentation"]

@@ -1,7 +1,8 @@
 """The Atari experiment (the paper's "Learning from YouTube videos", Figure 4): pre-train on gameplay videos
 that are not the agent's own frames, then learn offline with CQL QR-DQN from 100k actionful transitions.
 
-Stages per game, each cached by the config that makes it and the code version (an interrupted run resumes):
+Stages per game, each cached by the settings that make it and the stage's :data:`CACHE_VERSION` (see
+:mod:`sb3_icvf.experiments.cache`; an interrupted run resumes):
 
 1. **data**:
    - *passive*: by default ``videos.videos`` corrupted gameplay videos made here (colour shift, offset and
@@ -45,11 +46,18 @@ import yaml
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
 from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.experiments.cache import (
+    cache_key,
+    meaningful,
+    note_reuse,
+    provenance,
+    record_provenance,
+    reuse_file,
+    stale_unit_line,
+)
 from sb3_icvf.experiments.common import PretrainConfig as _PretrainConfig
 from sb3_icvf.experiments.common import (
     choice,
-    code_version,
-    config_key,
     feature_scale,
     map_jobs,
     plot_learning_curves,
@@ -66,13 +74,9 @@ LABELS = ("labelled", "oracle", "rlv")
 LEARNERS = ("cql", "bc")
 #: CQLQRDQN keywords that make it behaviour cloning (the CQL term is the cross-entropy under softmax(Q))
 BC_KWARGS: dict[str, float] = {"td_weight": 0.0, "cql_alpha": 1.0}
-#: The modules whose source decides each stage's output (their hash names its cache files).
-STAGE_CODE: dict[str, tuple[str, ...]] = {
-    "data": ("envs.atari", "sb3_icvf.collect.atari", "sb3_icvf.data.videos", "sb3_icvf.data.dqn_replay"),
-    "pretrain": ("sb3_icvf.pretrainer", "sb3_icvf.icvf", "sb3_icvf.baselines", "sb3_icvf.nets",
-                 "sb3_icvf.data.goals", "sb3_icvf.data.passive", "sb3_icvf.data.augment"),
-    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", "sb3_icvf.rlv"),
-}
+#: Each stage's cache version: bump one on purpose when a change alters what that stage computes (its
+#: cached results are then recomputed); settings are in the keys already.
+CACHE_VERSION: dict[str, int] = {"data": 1, "pretrain": 1, "downstream": 1}
 #: Pre-training settings every method shares here (the release's Atari encoder and augmentation).
 SHARED_PRETRAIN: dict[str, Any] = {"encoder": "nature", "augmentation": {"pad": 8, "contrast": 0.1, "brightness": 0.1}}
 #: ICVF-only settings: the release's video goal sampling (goal = i + 1 + U{0..99}, intent = goal + U{0..99}).
@@ -243,14 +247,11 @@ class AtariConfig:
     probe: ProbeConfig = field(default_factory=ProbeConfig)
     cache_dir: str = "results/cache/atari"
     workers: int = 1
-    code: dict = field(default_factory=dict)  # stage code hashes fixed when a run starts
+    code: dict = field(default_factory=dict)  # provenance recorded when a run starts (never part of a key)
 
     def __post_init__(self) -> None:
         from envs.atari import GAMES, game_name
 
-        bad = sorted(set(self.code) - set(STAGE_CODE))
-        if bad:
-            raise ValueError(f"unknown code stages {bad}; valid: {', '.join(STAGE_CODE)}")
         if not self.seeds or not self.games or not self.arms:
             raise ValueError("seeds, games and arms must each name at least one entry")
         try:
@@ -261,6 +262,9 @@ class AtariConfig:
             raise ValueError(f"games lists a game twice: {self.games}")
         for arm in self.arms:
             choice(arm, list(ARMS), "arm")
+        # the ICVF's network is always built (the random initialisation of the arms without pre-training)
+        self.pretrain.check_methods({"icvf"} | {ARMS[a].method for a in self.arms if ARMS[a].method is not None},
+                                    lambda method: pretrain_overrides(self, method))
         if self.videos.video_dir is not None and any(ARMS[a].data == "oracle" for a in self.arms):
             raise ValueError("the oracle arm needs videos made here (their true actions): drop it or videos.video_dir")
 
@@ -282,14 +286,9 @@ class AtariConfig:
         return dataclasses.asdict(self)
 
 
-def stage_code(cfg: AtariConfig, stage: str) -> str:
-    """The code hash of ``stage``: the run's frozen one, else computed now."""
-    return cfg.code.get(stage) or code_version(*STAGE_CODE[stage])
-
-
 def freeze_code(cfg: AtariConfig) -> AtariConfig:
-    """Fill ``cfg.code`` with the current hash of each stage's code (kept where already set)."""
-    cfg.code = {stage: stage_code(cfg, stage) for stage in STAGE_CODE}
+    """Record in ``cfg.code`` the code the run starts with (its provenance; kept where already set)."""
+    cfg.code = cfg.code or dict(provenance())
     return cfg
 
 
@@ -299,12 +298,12 @@ def _data_dir(cfg: AtariConfig) -> Path:
 
 
 def _data_path(cfg: AtariConfig, game: str, kind: str, spec: dict[str, Any]) -> Path:
-    key = config_key({"spec": spec, "code": stage_code(cfg, "data")})
+    key = cache_key(f"data/{kind}", CACHE_VERSION["data"], spec)
     return _data_dir(cfg) / f"{game.lower()}-{kind}-{key}.npz"
 
 
 def passive_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    v = dataclasses.asdict(cfg.videos)
+    v = meaningful(cfg.videos)
     if cfg.videos.video_dir is not None:  # the user's files: name them, and their sizes, in the key
         folder = Path(cfg.videos.video_dir)
         if not folder.is_dir():
@@ -319,8 +318,8 @@ def passive_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def labelled_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    spec = {"game": game, **dataclasses.asdict(cfg.labelled)}
-    spec.pop("oracle_transitions")
+    spec = {"game": game, **meaningful(cfg.labelled)}
+    spec.pop("oracle_transitions", None)
     return spec
 
 
@@ -329,7 +328,7 @@ def labelled_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def oracle_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    return {"game": game, "videos": dataclasses.asdict(cfg.videos), "transitions": cfg.labelled.oracle_transitions}
+    return {"game": game, "videos": meaningful(cfg.videos), "transitions": cfg.labelled.oracle_transitions}
 
 
 def oracle_path(cfg: AtariConfig, game: str) -> Path:
@@ -337,7 +336,7 @@ def oracle_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def probe_path(cfg: AtariConfig, game: str) -> Path:
-    return _data_path(cfg, game, "probe", {"game": game, **dataclasses.asdict(cfg.probe)})
+    return _data_path(cfg, game, "probe", {"game": game, **meaningful(cfg.probe)})
 
 
 def _user_manifest(cfg: AtariConfig, game: str) -> list[Any]:
@@ -367,7 +366,7 @@ def make_passive(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = passive_path(cfg, game)
-    if path.exists():
+    if reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     v = cfg.videos
@@ -388,6 +387,7 @@ def make_passive(cfg_dict: dict[str, Any], game: str) -> str:
     else:
         result = ingest_videos(_user_manifest(cfg, game), v.video_dir, frame_stack=4)
     result.dataset.save_npz(path)
+    record_provenance(path)
     return str(path)
 
 
@@ -397,7 +397,7 @@ def make_labelled(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = labelled_path(cfg, game)
-    if path.exists():
+    if reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     lab = cfg.labelled
@@ -417,6 +417,7 @@ def make_labelled(cfg_dict: dict[str, Any], game: str) -> str:
     else:
         collect_atari(AtariCollectConfig(game=game, epsilon=float(lab.epsilon), steps=int(lab.transitions),
                                          seed=int(lab.seed)), path, "npz", compress=False)
+    record_provenance(path)
     return str(path)
 
 
@@ -426,11 +427,12 @@ def make_oracle(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = oracle_path(cfg, game)
-    if path.exists():
+    if reuse_file(path):
         return str(path)
     n = cfg.labelled.oracle_transitions or len(PassiveDataset.from_npz(passive_path(cfg, game)).transition_indices)
     collect_atari(AtariCollectConfig(game=game, epsilon=float(cfg.videos.epsilon), steps=int(n),
                                      seed=int(cfg.videos.seed)), path, "npz", compress=False)
+    record_provenance(path)
     return str(path)
 
 
@@ -440,10 +442,11 @@ def make_probe(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = probe_path(cfg, game)
-    if not path.exists():
+    if not reuse_file(path):
         collect_atari(AtariCollectConfig(game=game, epsilon=0.0, steps=int(cfg.probe.frames),
                                          seed=int(cfg.probe.seed), max_episode_steps=max(10, int(cfg.probe.frames) // 4)),
                       path, "npz", compress=False)
+        record_provenance(path)
     return str(path)
 
 
@@ -464,20 +467,21 @@ def method_of(arm: str) -> str:
 
 
 def pretrain_overrides(cfg: AtariConfig, method: str) -> dict[str, Any]:
-    """The method's config: the experiment's shared settings, then ``pretrain.shared``, then (ICVF) ``pretrain.icvf``."""
+    """The method's config: the experiment's shared settings, then ``pretrain.shared``, then the method's own
+    (``pretrain.icvf`` for the ICVF, ``pretrain.methods[method]`` for the others)."""
     over = {**SHARED_PRETRAIN, **cfg.pretrain.shared}
     if method == "icvf":
-        over = {**over, **ICVF_PRETRAIN, **cfg.pretrain.icvf}
-    return over
+        over = {**over, **ICVF_PRETRAIN}
+    return {**over, **cfg.pretrain.method_settings(method)}
 
 
 def pretrain_path(cfg: AtariConfig, game: str, method: str, seed: int, steps: int | None = None) -> Path:
     """The checkpoint of ``method`` on ``game`` after ``steps`` (default ``pretrain.steps``; 0: random init)."""
     steps = cfg.pretrain.steps if steps is None else steps
     seed = cfg.pretrain.run_seed(seed, cfg.seeds)
-    key = config_key({"data": passive_path(cfg, game).name, "preset": cfg.pretrain.preset, "steps": steps,
-                      "method": method, "config": pretrain_overrides(cfg, method), "seed": seed,
-                      "code": stage_code(cfg, "pretrain")})
+    key = cache_key("pretrain", CACHE_VERSION["pretrain"], {
+        "data": passive_path(cfg, game).name, "preset": cfg.pretrain.preset, "steps": steps, "method": method,
+        "config": pretrain_overrides(cfg, method), "seed": seed})
     tag = "init" if steps == 0 else method
     return Path(cfg.cache_dir) / "pretrain" / f"{game.lower()}-{tag}-s{seed}-{key}.pt"
 
@@ -500,6 +504,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
     path = pretrain_path(cfg, game, method, seed, steps)
     done = path.with_suffix(".done")
     if done.exists():
+        note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = PassiveDataset.from_npz(passive_path(cfg, game))
     model = make_pretrainer(method, passive, pretrain_overrides(cfg, method), preset=cfg.pretrain.preset,
@@ -508,7 +513,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
         model.save(path)
     else:
         model.fit(steps, checkpoint_path=path, checkpoint_interval=max(1, steps // 10), log_interval=0)
-    done.write_text(json.dumps({"steps": steps}))
+    write_json(done, {"steps": steps, "provenance": provenance()})
     return str(path)
 
 
@@ -567,14 +572,9 @@ def final_model_path(cfg: AtariConfig, game: str, arm: str, seed: int, key: str)
 
 def unit_key(cfg: AtariConfig, game: str, arm: str, seed: int) -> str:
     data = oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game)
-    d = dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)}
-    if not d["standardize_features"]:  # the option's default leaves the keys of earlier runs as they were
-        d.pop("standardize_features")
-        d.pop("standardize_frames")
-    if not d["rlv"]:  # likewise
-        d.pop("rlv")
-    return config_key({"downstream": d, "data": data.name, "ckpt": arm_checkpoint(cfg, game, arm, seed).name,
-                       "arm": dataclasses.asdict(ARMS[arm]), "seed": seed, "code": stage_code(cfg, "downstream")})
+    return cache_key("downstream", CACHE_VERSION["downstream"], {
+        "downstream": meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm)), "data": data.name,
+        "ckpt": arm_checkpoint(cfg, game, arm, seed).name, "arm": meaningful(ARMS[arm]), "seed": seed})
 
 
 def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed: int) -> dict[str, Any]:
@@ -591,7 +591,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
+            note_reuse(path, done.get("provenance"))
             return done
+        print(stale_unit_line(path, done, key))
     env = make_eval_env(cfg, game)
     data = OfflineDataset.from_npz(oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game))
     data.check_spaces(env)
@@ -649,7 +651,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     env.close()
     result = {"key": key, "task": game.lower(), "game": game, "arm": arm, "seed": seed, "setting": setting,
               "labelled": labelled, "relabelled": len(data) - labelled, "final": rows[-1]["return"],
-              "model": str(final), "rows": rows}
+              "model": str(final), "rows": rows, "provenance": provenance()}
     write_json(path, result)
     return result
 

@@ -1,4 +1,4 @@
-"""Pieces every experiment shares: config checks, cache keys from config and source code, a process
+"""Pieces every experiment shares: config checks, cache keys (from :mod:`sb3_icvf.experiments.cache`), a process
 pool, a resumable offline-learner unit, the metrics CSV, learning curves and ``summary.json`` rows.
 
 Each experiment module (``embodiment_swap``, ``maze``, ...) keeps only what is its own: its data, its
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import hashlib
 import io
 import json
 import os
@@ -23,22 +22,54 @@ from typing import Any
 import numpy as np
 
 from sb3_icvf.data.io import atomic_write, write_json
+from sb3_icvf.experiments.cache import code_version, config_key
 from sb3_icvf.probes import feature_scale
 
 
 @dataclass
 class PretrainConfig:
-    """Pre-training settings: a preset, overrides of the method's config, and the step count."""
+    """Pre-training settings: a preset, overrides of each method's config, and the step count."""
 
     preset: str = "state"
     steps: int = 20_000
-    icvf: dict = field(default_factory=dict)
+    icvf: dict = field(default_factory=dict)  # the ICVF's config overrides
+    #: the comparison methods' config overrides, by method name (vip, cpc, curl, apv): e.g. {vip: {gamma: 0.98}}
+    methods: dict = field(default_factory=dict)
     per_seed: bool = True  # one pre-training per downstream seed (else one run's serves every seed)
     seed: int | None = None  # with per_seed false, the one pre-training's seed (None: the first downstream seed)
 
     def __post_init__(self) -> None:
         if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
             raise ValueError(f"pretrain.seed must be an int or null, got {self.seed!r}")
+        from sb3_icvf.baselines import METHODS
+
+        if not isinstance(self.methods, dict):
+            raise ValueError(f"pretrain.methods must map method names to settings, got {self.methods!r}")
+        if "icvf" in self.methods:
+            raise ValueError("pretrain.methods.icvf: the ICVF's settings go in pretrain.icvf")
+        bad = sorted(set(self.methods) - set(METHODS))
+        if bad:
+            raise ValueError(f"unknown methods {bad} in pretrain.methods; valid: {sorted(set(METHODS) - {'icvf'})}")
+        for name, over in [("icvf", self.icvf), *self.methods.items()]:
+            if not isinstance(over, dict):
+                raise ValueError(f"pretrain settings of {name} must be a mapping, got {over!r}")
+
+    def method_settings(self, method: str) -> dict[str, Any]:
+        """The config overrides of ``method``: ``icvf`` for the ICVF, ``methods[method]`` for the others."""
+        return dict(self.icvf if method == "icvf" else self.methods.get(method, {}))
+
+    def check_methods(self, used: Any, overrides: Callable[[str], dict[str, Any]] | None = None) -> None:
+        """Errors when a config loads, not mid-run: settings a method's config does not take, for every method
+        an arm pre-trains with and every method the section names (a subset of arms may leave some unused).
+        ``overrides(method)`` gives the full override dict the experiment passes (default: :meth:`method_settings`)."""
+        from sb3_icvf.baselines import method_class
+
+        named = set(self.methods) | ({"icvf"} if self.icvf else set())
+        for method in sorted(set(used) | named):
+            try:
+                method_class(method).resolve_config((overrides or self.method_settings)(method), preset=self.preset)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"pretrain settings of method {method!r}: {err}") from None
 
     def run_seed(self, seed: int, seeds: list[int]) -> int:
         """The pre-training seed that serves downstream ``seed``: its own, or the one shared run's.
@@ -145,25 +176,6 @@ def sections_from_dict(cls: type, values: dict[str, Any], parts: dict[str, type]
             check_keys(section, sub, key)
             values[key] = sub(**section)
     return cls(**values)
-
-
-def code_version(*modules: str) -> str:
-    """A hash of the source files of ``modules`` (packages hash every .py file under them)."""
-    import importlib
-
-    digest = hashlib.sha1()
-    for name in modules:
-        mod = importlib.import_module(name)
-        path = Path(mod.__file__)  # type: ignore[arg-type]
-        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
-        for f in files:
-            digest.update(f.read_bytes())
-    return digest.hexdigest()[:12]
-
-
-def config_key(obj: Any) -> str:
-    """A short stable hash of a JSON-able object (cache file names)."""
-    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:

@@ -1,8 +1,9 @@
 """The embodiment-swap experiment (the paper's XMagical setting): pre-train on other bodies' passive
 frames, learn the Gripper offline from a little actionful data, and compare arms in one table.
 
-Stages, each cached by the config that makes it and the code version, so a rerun recomputes only what
-changed and an interrupted run resumes where it stopped:
+Stages, each cached by the settings that make it and the stage's :data:`CACHE_VERSION` (see
+:mod:`sb3_icvf.experiments.cache`), so a rerun recomputes only what changed and an interrupted run resumes
+where it stopped:
 
 1. **collect**: per embodiment, ``frames`` SweepToTop transitions on TestLayout, ``expert_fraction`` of
    them from an expert and the rest from a suboptimal (noisy) version of it, in one shared State layout;
@@ -33,9 +34,17 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.cache import (
+    cache_key,
+    meaningful,
+    note_reuse,
+    provenance,
+    record_provenance,
+    reuse_file,
+    stale_unit_line,
+)
 from sb3_icvf.experiments.common import (
     PretrainConfig,
-    code_version,
     final_model_path,
     map_jobs,
     plot_final_bars,
@@ -49,9 +58,6 @@ from sb3_icvf.experiments.common import (
     write_summary,
 )
 from sb3_icvf.experiments.common import choice as _choice
-from sb3_icvf.experiments.common import (
-    config_key as _key,
-)
 
 TASK = "gripper"
 TARGET = "Gripper"
@@ -222,6 +228,7 @@ class SwapConfig:
             _choice(arm, list(ARMS), "arm")
         if not self.seeds:
             raise ValueError("seeds must name at least one seed")
+        self.pretrain.check_methods({ARMS[a].method for a in self.arms if pretrains(a)})
         raw = sorted(a for a, over in self.downstream.arm_settings.items() if over.get("raw_state"))
         if raw and self.data.obs != "State":  # at load time, not after collection and pre-training
             raise ValueError(f"raw_state of {raw} needs State observations ([s, phi(s)]); data.obs is {self.data.obs!r}")
@@ -244,8 +251,9 @@ class SwapConfig:
 
 
 # ----------------------------------------------------------------------------------- caching
-DATA_CODE = ("envs.sweep", "sb3_icvf.collect.sweep")
-PRETRAIN_CODE = ("sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals", "sb3_icvf.data.passive")
+#: Each stage's cache version: bump one on purpose when a change alters what that stage computes (its
+#: cached results are then recomputed); settings are in the keys already.
+CACHE_VERSION: dict[str, int] = {"data": 1, "pretrain": 1, "downstream": 1}
 
 
 def episode_steps(embodiment: str) -> int:
@@ -273,7 +281,7 @@ def collect_specs(cfg: DataConfig, embodiment: str) -> list[dict[str, Any]]:
 
 
 def data_path(cache: Path, spec: dict[str, Any]) -> Path:
-    key = _key({"spec": spec, "code": code_version(*DATA_CODE)})
+    key = cache_key("data", CACHE_VERSION["data"], spec)
     return cache / "data" / f"{spec['embodiment'].lower()}-{spec['policy']}-{key}.npz"
 
 
@@ -282,13 +290,14 @@ def collect_one(cache: Path, spec: dict[str, Any]) -> Path:
     from sb3_icvf.collect import SweepCollectConfig, collect_sweep_episodes, episodes_to_offline
 
     path = data_path(cache, spec)
-    if path.exists():
+    if reuse_file(path):
         return path
     cfg = SweepCollectConfig(**spec)
     episodes, meta, env = collect_sweep_episodes(cfg)
     data = episodes_to_offline(episodes, env.action_space, meta)
     env.close()
     data.save_npz(path)
+    record_provenance(path)
     return path
 
 
@@ -312,12 +321,11 @@ def check_layout(data: OfflineDataset, env: Any, what: str) -> None:
 def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     spec = ARMS[arm]
     specs = [s for body in spec.passive or () for s in collect_specs(cfg.data, body)]
-    return _key({
+    return cache_key("pretrain", CACHE_VERSION["pretrain"], {
         "data": [data_path(Path("."), s).name for s in specs],
-        # per_seed and seed only pick which runs exist: a run's own seed is below
-        "pretrain": {k: v for k, v in dataclasses.asdict(cfg.pretrain).items() if k != "seed"} | {"per_seed": None},
-        "seed": seed, "code": code_version(*PRETRAIN_CODE),
-        **({"method": spec.method} if spec.method != "icvf" else {}),
+        # per_seed and seed only pick which runs exist (a run's own seed is below); only this method's settings
+        "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps, "method": spec.method,
+        "config": cfg.pretrain.method_settings(spec.method), "seed": seed,
     })
 
 
@@ -339,14 +347,15 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     path = pretrain_path(cfg, arm, seed)
     done = path.with_suffix(".done")
     if done.exists():
+        note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = passive_frames(cfg, ARMS[arm].passive or ())
     method = ARMS[arm].method
-    config = cfg.pretrain.icvf if method == "icvf" else {}
-    model = make_pretrainer(method, passive, config, preset=cfg.pretrain.preset, seed=seed, device="cpu")
+    model = make_pretrainer(method, passive, cfg.pretrain.method_settings(method), preset=cfg.pretrain.preset,
+                            seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
-    done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
+    write_json(done, {"steps": cfg.pretrain.steps, "provenance": provenance()})
     return str(path)
 
 
@@ -417,13 +426,9 @@ def unit_path(out: Path, arm: str, seed: int) -> Path:
 
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
-    return _key({
-        "downstream": dataclasses.asdict(cfg.downstream) | {"arm_settings": arm_setting(cfg.downstream, arm)},
-        "data": dataclasses.asdict(cfg.data), "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
-        "seed": seed, "code": code_version("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", *DATA_CODE),
-        **({"rlv_code": code_version("sb3_icvf.rlv")} if ARMS[arm].learner == "rlv" else {}),
-        **({"concat_code": code_version("sb3_icvf.extractor_concat")}
-           if arm_setting(cfg.downstream, arm).get("raw_state") else {}),
+    return cache_key("downstream", CACHE_VERSION["downstream"], {
+        "downstream": meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm)),
+        "data": meaningful(cfg.data), "ckpt": ckpt, "arm": meaningful(ARMS[arm]), "seed": seed,
     })
 
 
@@ -449,7 +454,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
+            note_reuse(path, done.get("provenance"))
             return done
+        print(stale_unit_line(path, done, key))
     spec, dcfg = ARMS[arm], cfg.downstream
     env = make_env(cfg.data)
     data = labelled_data(cfg, arm, seed)
@@ -471,12 +478,10 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
     if pretrains(arm):
         ckpt = pretrain_path(cfg, arm, seed)
-        if setting.get("raw_state"):  # State only, checked when the config loads
-            from sb3_icvf.extractor_concat import state_and_pretrained_policy_kwargs as make_kwargs
-        else:
-            make_kwargs = icvf_policy_kwargs
-        policy_kwargs = make_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
-                                    share_features_extractor=setting["placement"] == "shared")
+        # raw_state: [s, phi(s)] (State only, checked when the config loads)
+        policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
+                                           include_state=bool(setting.get("raw_state")),
+                                           share_features_extractor=setting["placement"] == "shared")
         if setting["mode"] == "regularised":
             extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
@@ -505,7 +510,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     env.close()
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": labelled,
               "relabelled": len(data) - labelled,
-              "final": rows[-1]["eval_score"], "rows": rows}
+              "final": rows[-1]["eval_score"], "rows": rows, "provenance": provenance()}
     write_json(path, result)
     return result
 

@@ -35,11 +35,18 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.cache import (
+    cache_key,
+    meaningful,
+    note_reuse,
+    provenance,
+    record_provenance,
+    reuse_file,
+    stale_unit_line,
+)
 from sb3_icvf.experiments.common import PretrainConfig as _PretrainConfig
 from sb3_icvf.experiments.common import (
     choice,
-    code_version,
-    config_key,
     map_jobs,
     plot_learning_curves,
     sections_from_dict,
@@ -50,13 +57,9 @@ from sb3_icvf.experiments.common import (
 )
 
 MODES = ("frozen", "finetuned", "regularised")
-#: The modules whose source decides each stage's output (their hash names its cache files).
-STAGE_CODE: dict[str, tuple[str, ...]] = {
-    "data": ("envs.maze", "sb3_icvf.collect.maze", "sb3_icvf.collect.antmaze", "sb3_icvf.collect.ant_controller"),
-    "pretrain": ("sb3_icvf.pretrainer", "sb3_icvf.icvf", "sb3_icvf.nets", "sb3_icvf.data.goals",
-                 "sb3_icvf.data.passive"),
-    "downstream": ("sb3_icvf.algos", "sb3_icvf.extractor", "sb3_icvf.regularizer", "sb3_icvf.rlv"),
-}
+#: Each stage's cache version: bump one on purpose when a change alters what that stage computes (its
+#: cached results are then recomputed); settings are in the keys already.
+CACHE_VERSION: dict[str, int] = {"data": 1, "pretrain": 1, "downstream": 1}
 PLACEMENTS = ("v_only", "shared")
 
 
@@ -202,20 +205,16 @@ class MazeConfig:
     downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
     cache_dir: str = "results/cache/maze"
     workers: int = 1
-    #: source hashes of the stages' code, fixed when a run starts (see :func:`freeze_code`) so that every
-    #: process of one run names its cache files alike even while the code changes underneath it
-    code: dict = field(default_factory=dict)
+    code: dict = field(default_factory=dict)  # provenance recorded when a run starts (never part of a key)
 
     def __post_init__(self) -> None:
-        bad = sorted(set(self.code) - set(STAGE_CODE))
-        if bad:
-            raise ValueError(f"unknown code stages {bad}; valid: {', '.join(STAGE_CODE)}")
         for name in self.datasets:
             choice(name, list(TASKS), "dataset")
         for arm in self.arms:
             choice(arm, list(ARMS), "arm")
         if not self.seeds or not self.datasets or not self.arms:
             raise ValueError("seeds, datasets and arms must each name at least one entry")
+        self.pretrain.check_methods({ARMS[a].method for a in self.arms if ARMS[a].representation is not None})
         for name in self.datasets:  # a goal or start inside a wall is an error now, not after collecting
             task = TASKS[name]
             goal_cell(self, task.maze)
@@ -269,14 +268,9 @@ def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
 
 
 # ----------------------------------------------------------------------------------- data
-def stage_code(cfg: MazeConfig, stage: str) -> str:
-    """The code hash of ``stage`` (data, pretrain, downstream): the run's frozen one, else computed now."""
-    return cfg.code.get(stage) or code_version(*STAGE_CODE[stage])
-
-
 def freeze_code(cfg: MazeConfig) -> MazeConfig:
-    """Fill ``cfg.code`` with the current hash of each stage's code (kept where already set)."""
-    cfg.code = {stage: stage_code(cfg, stage) for stage in STAGE_CODE}
+    """Record in ``cfg.code`` the code the run starts with (its provenance; kept where already set)."""
+    cfg.code = cfg.code or dict(provenance())
     return cfg
 
 
@@ -291,7 +285,7 @@ def collect_spec(cfg: MazeConfig, name: str) -> dict[str, Any]:
 
 
 def data_path(cfg: MazeConfig, name: str) -> Path:
-    key = config_key({"spec": collect_spec(cfg, name), "body": TASKS[name].body, "code": stage_code(cfg, "data")})
+    key = cache_key("data", CACHE_VERSION["data"], {"spec": collect_spec(cfg, name), "body": TASKS[name].body})
     return Path(cfg.cache_dir) / "data" / f"{name}-{key}.npz"
 
 
@@ -299,7 +293,7 @@ def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
     """Collect (or reuse) dataset ``name``; the npz is written atomically, so a partial one never counts."""
     cfg = MazeConfig.from_dict(cfg_dict)
     path = data_path(cfg, name)
-    if path.exists():
+    if reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     spec = collect_spec(cfg, name)
@@ -311,6 +305,7 @@ def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
         from sb3_icvf.collect.maze import PointMazeCollectConfig, collect_pointmaze
 
         collect_pointmaze(PointMazeCollectConfig(**spec), path, "npz")
+    record_provenance(path)
     return str(path)
 
 
@@ -374,16 +369,14 @@ def labelled_data(cfg: MazeConfig, name: str, arm: str, seed: int) -> OfflineDat
 # ----------------------------------------------------------------------------------- pretraining
 def icvf_overrides(cfg: MazeConfig, arm: str) -> dict[str, Any]:
     """The arm's pretrainer config: ``pretrain.icvf`` for the ICVF arms, then the arm's own overrides."""
-    base = cfg.pretrain.icvf if ARMS[arm].method == "icvf" else {}
-    return {**base, **(ARMS[arm].representation or {})}
+    return {**cfg.pretrain.method_settings(ARMS[arm].method), **(ARMS[arm].representation or {})}
 
 
 def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
     seed = cfg.pretrain.run_seed(seed, cfg.seeds)
-    key = config_key({
+    key = cache_key("pretrain", CACHE_VERSION["pretrain"], {
         "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
-        "icvf": icvf_overrides(cfg, arm), "seed": seed, "code": stage_code(cfg, "pretrain"),
-        **({"method": ARMS[arm].method} if ARMS[arm].method != "icvf" else {}),
+        "config": icvf_overrides(cfg, arm), "seed": seed, "method": ARMS[arm].method,
     })
     return Path(cfg.cache_dir) / "icvf" / f"{name}-{arm}-s{seed}-{key}.pt"
 
@@ -399,13 +392,14 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
     path = pretrain_path(cfg, name, arm, seed)
     done = path.with_suffix(".done")
     if done.exists():
+        note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = load_dataset(cfg, name).passive()
     model = make_pretrainer(ARMS[arm].method, passive, icvf_overrides(cfg, arm), preset=cfg.pretrain.preset,
                             seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
-    done.write_text(json.dumps({"steps": cfg.pretrain.steps}))
+    write_json(done, {"steps": cfg.pretrain.steps, "provenance": provenance()})
     return str(path)
 
 
@@ -492,12 +486,11 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
     setting = arm_setting(cfg.downstream, arm, TASKS[name].maze)
     # the key holds the steps this unit trains, not the table they came from: a unit of a run with
     # ``steps: 50000`` is the same unit as one of ``maze_steps: {Large: 50000}`` and is reused
-    d = dataclasses.asdict(cfg.downstream)
+    d = meaningful(cfg.downstream, maze_steps=None, arm_settings=setting,
+                   steps=cfg.downstream.maze_steps.get(TASKS[name].maze, cfg.downstream.steps))
     d.pop("maze_steps")
-    d |= {"steps": cfg.downstream.maze_steps.get(TASKS[name].maze, cfg.downstream.steps), "arm_settings": setting}
-    return config_key({
-        "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": dataclasses.asdict(ARMS[arm]),
-        "seed": seed, "code": stage_code(cfg, "downstream"),
+    return cache_key("downstream", CACHE_VERSION["downstream"], {
+        "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": meaningful(ARMS[arm]), "seed": seed,
     })
 
 
@@ -531,7 +524,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
+            note_reuse(path, done.get("provenance"))
             return done
+        print(stale_unit_line(path, done, key))
     task = TASKS[name]
     env = make_eval_env(cfg, task)
     data = labelled_data(cfg, name, arm, seed)
@@ -559,7 +554,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
     )
     env.close()
     result = {"key": key, "task": name, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
-              "final": rows[-1]["success"], "rows": rows}
+              "final": rows[-1]["success"], "rows": rows, "provenance": provenance()}
     write_json(path, result)
     return result
 

@@ -1,4 +1,5 @@
-"""Observation encoders shared by every head of a value network: MLP (flatten), Nature CNN, IMPALA.
+"""Observation encoders shared by every head of a value network: MLP (flatten), Nature CNN, IMPALA, and the
+Nature convolutions of the authors' JAX release's Atari encoder ("nature_release").
 
 Encoders take SB3-preprocessed observations (images already divided by 255) and return a flat
 feature vector; the MLP heads of the ICVF sit on top of them.
@@ -13,7 +14,13 @@ from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import NatureCNN
 from torch import nn
 
-ENCODERS = ("mlp", "nature", "impala")
+ENCODERS = ("mlp", "nature", "impala", "nature_release")
+RELEASE_PADDINGS = ("valid", "same")
+
+#: (out_channels, kernel, stride) of the three Nature DQN convolutions (Mnih et al. 2015)
+_NATURE_CONVS = ((32, 8, 4), (64, 4, 2), (64, 3, 1))
+#: std of a standard normal truncated to [-2, 2]: JAX's lecun_normal divides by it so the variance is 1/fan_in
+_TRUNCATED_NORMAL_STD = 0.87962566103423978
 
 
 class _ResidualBlock(nn.Module):
@@ -51,6 +58,64 @@ class ImpalaEncoder(nn.Module):
         return self.flatten(th.relu(self.stacks(x)))
 
 
+def lecun_normal_(weight: th.Tensor) -> th.Tensor:
+    """JAX's ``lecun_normal`` in place: a normal truncated at two std, scaled so the variance is ``1 / fan_in``."""
+    fan_in = weight[0].numel()  # in_channels * kh * kw for a conv kernel (in_features for a linear one)
+    std = (1.0 / fan_in) ** 0.5 / _TRUNCATED_NORMAL_STD
+    return nn.init.trunc_normal_(weight, std=std, a=-2.0 * std, b=2.0 * std)
+
+
+def _same_padding(size: int, kernel: int, stride: int) -> tuple[int, int]:
+    """(before, after) padding of XLA's "SAME" (output ``ceil(size / stride)``; the odd pixel goes after)."""
+    total = max((-(-size // stride) - 1) * stride + kernel - size, 0)
+    return total // 2, total - total // 2
+
+
+class NatureReleaseEncoder(nn.Module):
+    """The ICVF release's Atari encoder: the three Nature DQN convolutions with a ReLU after each, flattened
+    straight into the heads (no Linear), kernels lecun-normal and biases zero (flax's ``nn.Conv`` defaults).
+
+    Input is the float batch SB3 preprocessing gives (uint8 / 255), as every encoder here takes; a uint8 batch
+    is divided by 255 first, as the release's encoder does itself, so both give the same features.
+
+    :param in_shape: ``(C, H, W)`` of the observations.
+    :param padding: ``"valid"`` (no padding; 3136 features at 84x84, the PyTorch Nature CNN's trunk) or
+        ``"same"`` (flax's default, which the release's ``nn.Conv`` calls use: 64x11x11 = 7744 at 84x84).
+    """
+
+    def __init__(self, in_shape: tuple[int, int, int], padding: str = "valid") -> None:
+        super().__init__()
+        if padding not in RELEASE_PADDINGS:
+            raise ValueError(f"unknown padding {padding!r} for encoder 'nature_release'; valid: {RELEASE_PADDINGS}")
+        c, h, w = (int(n) for n in in_shape)
+        layers: list[nn.Module] = []
+        for out, kernel, stride in _NATURE_CONVS:
+            if padding == "same":
+                (top, bottom), (left, right) = _same_padding(h, kernel, stride), _same_padding(w, kernel, stride)
+                if top or bottom or left or right:
+                    layers.append(nn.ZeroPad2d((left, right, top, bottom)))
+                h, w = h + top + bottom, w + left + right
+            if h < kernel or w < kernel:
+                raise ValueError(
+                    f"encoder 'nature_release' needs frames of at least 36x36 pixels (its three convolutions, "
+                    f"8x8 stride 4, 4x4 stride 2 and 3x3 stride 1, leave nothing of a smaller one), got "
+                    f"{in_shape[1]}x{in_shape[2]}"
+                )
+            conv = nn.Conv2d(c, out, kernel, stride=stride)
+            lecun_normal_(conv.weight)
+            nn.init.zeros_(conv.bias)
+            layers += [conv, nn.ReLU()]
+            c, h, w = out, (h - kernel) // stride + 1, (w - kernel) // stride + 1
+        self.convs = nn.Sequential(*layers)
+        self.flatten = nn.Flatten()
+        self.features_dim = c * h * w
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        if x.dtype == th.uint8:
+            x = x.float() / 255.0
+        return self.flatten(self.convs(x))
+
+
 def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tuple[nn.Module, int]:
     """Build encoder ``name`` for ``observation_space``; returns the module and its output size."""
     if name not in ENCODERS:
@@ -65,6 +130,8 @@ def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tup
         )
     if name == "nature":
         module: nn.Module = NatureCNN(observation_space, **kwargs)
+    elif name == "nature_release":
+        module = NatureReleaseEncoder(observation_space.shape, **kwargs)
     else:
         module = ImpalaEncoder(observation_space.shape[0], **kwargs)
     # channels-last weights make the convolutions run in NHWC, about twice as fast on CPU

@@ -4,10 +4,18 @@ By default the policy's ``features_extractor_class`` (e.g. the pretrained ICVF e
 V(s) only, as in the ICVF paper; Q and the actor get the default extractor of their own. With
 ``share_features_extractor=True`` one extractor serves all three, and the actor reads its
 features detached, so the actor's loss never moves the encoder.
+
+Paired arms: every network component (each extractor, V, Q, the actor) is initialised on torch's RNG
+forked and seeded from one seed drawn at the start of ``_build`` and the component's name
+(:class:`ComponentRNG`), so within a seed a head's initial parameters depend only on its own shapes,
+never on which or how large an extractor was built before it.
 """
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import torch as th
@@ -26,6 +34,41 @@ from torch import nn
 from sb3_icvf.nets.ensemble import EnsembleMLP
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class ComponentRNG:
+    """Torch's CPU RNG, forked and seeded per named network component while a policy is built.
+
+    The constructor draws one base seed from torch's global RNG (its only draw from it); each
+    ``with rng(name):`` block then runs on a private RNG seeded from the base seed and ``name`` alone,
+    and restores the global RNG afterwards. So a component's initial parameters depend only on the
+    seed and its own shapes, not on how many draws the components built before it took (a pretrained
+    extractor, a CNN instead of a flatten layer), and the global RNG after the build is the same for
+    every choice of extractor. Policies are built on the CPU (SB3 moves them to their device after).
+    """
+
+    def __init__(self) -> None:
+        self.base_seed = int(th.randint(0, 2**63 - 1, ()).item())
+
+    def seed(self, name: str) -> int:
+        """The seed of component ``name`` (a 64-bit hash of the base seed and the name)."""
+        digest = hashlib.blake2b(f"{self.base_seed}/{name}".encode(), digest_size=8).digest()
+        return int.from_bytes(digest, "little")
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        with th.random.fork_rng(devices=[]):  # the CPU generator only; no CUDA state is touched
+            th.random.default_generator.manual_seed(self.seed(name))
+            yield
+
+    def reset_parameters(self, module: nn.Module, name: str) -> None:
+        """Re-initialise ``module`` as its construction did (each layer's ``reset_parameters``, in order) on
+        the RNG of ``name``: for a head built inside a larger module, e.g. SB3's actor or critic."""
+        with self(name):
+            for layer in module.modules():
+                reset = getattr(layer, "reset_parameters", None)
+                if callable(reset):
+                    reset()
 
 
 class IQLPolicy(BasePolicy):
@@ -89,23 +132,31 @@ class IQLPolicy(BasePolicy):
 
     def _build(self, lr_schedule: Schedule) -> None:
         action_dim = get_action_dim(self.action_space)
-        self.vf_features_extractor = self.make_features_extractor()
+        rng = ComponentRNG()  # each component on its own seeded RNG: heads independent of the extractors
+        with rng("vf_features_extractor"):
+            self.vf_features_extractor = self.make_features_extractor()
         if self.share_features_extractor:
             self.qf_features_extractor = self.vf_features_extractor
             self.pi_features_extractor = self.vf_features_extractor
         else:
-            self.qf_features_extractor = self._own_extractor()
-            self.pi_features_extractor = self._own_extractor()
+            with rng("qf_features_extractor"):
+                self.qf_features_extractor = self._own_extractor()
+            with rng("pi_features_extractor"):
+                self.pi_features_extractor = self._own_extractor()
         vf_dim = self.vf_features_extractor.features_dim
         # single-member EnsembleMLPs: GEMM + in-place bias, cheaper on CPU than nn.Linear's addmm
-        self.value_net = EnsembleMLP(vf_dim, [*self.net_arch["vf"], 1], 1, final_activation=False)
+        with rng("value_net"):
+            self.value_net = EnsembleMLP(vf_dim, [*self.net_arch["vf"], 1], 1, final_activation=False)
         qf_dim = self.qf_features_extractor.features_dim
-        self.q_net = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
-        self.q_net_target = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
+        with rng("q_net"):
+            self.q_net = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
+        with rng("q_net_target"):  # its draws are discarded: it starts as a copy of q_net
+            self.q_net_target = EnsembleMLP(qf_dim + action_dim, [*self.net_arch["qf"], 1], 2, final_activation=False)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.requires_grad_(False)
         pi_dim = self.pi_features_extractor.features_dim
-        self.actor_net = EnsembleMLP(pi_dim, [*self.net_arch["pi"], action_dim], 1, final_activation=False)
+        with rng("actor_net"):
+            self.actor_net = EnsembleMLP(pi_dim, [*self.net_arch["pi"], action_dim], 1, final_activation=False)
         self.log_std = nn.Parameter(th.zeros(action_dim)) if self.actor_type == "gaussian" else None
 
         # Q, V and their extractors learn together (one backward); the actor has its own optimizer
