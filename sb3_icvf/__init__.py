@@ -4,19 +4,33 @@ Pre-train phi(s) on passive (action- and reward-free) data, then hand it to any 
 its features extractor, or to the offline learners IQL, CQLSAC and CQLQRDQN.
 """
 
+import warnings
+from typing import Any
+
 from sb3_icvf.algos import CQLQRDQN, CQLSAC, IQL
-from sb3_icvf.baselines import METHODS, PAPER_ALPHA, load_pretrainer, make_pretrainer, paper_alpha
 from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
 from sb3_icvf.errors import CorruptFileError
-from sb3_icvf.extractor import (
-    ICVFFeaturesExtractor,
-    PretrainedFeaturesExtractor,
-    icvf_policy_kwargs,
-    pretrained_policy_kwargs,
-)
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 from sb3_icvf.icvf import ICVF, PRESETS, ICVFConfig
+from sb3_icvf.methods import METHODS, PAPER_ALPHA, load_pretrainer, make_pretrainer, paper_alpha
 
 __version__ = "0.1.0"
+
+# the old names of package-level exports -> (the object, its new spelling)
+_DEPRECATED: dict[str, tuple[Any, str]] = {
+    "ICVFFeaturesExtractor": (PretrainedFeaturesExtractor, "sb3_icvf.PretrainedFeaturesExtractor"),
+    "icvf_policy_kwargs": (pretrained_policy_kwargs, "sb3_icvf.pretrained_policy_kwargs"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
+    if name in _DEPRECATED:
+        value, new = _DEPRECATED[name]
+        warnings.warn(f"sb3_icvf.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CQLQRDQN",
@@ -29,12 +43,10 @@ __all__ = [
     "PRESETS",
     "GoalSampler",
     "ICVFConfig",
-    "ICVFFeaturesExtractor",
     "OfflineDataset",
     "PassiveDataset",
     "PretrainedFeaturesExtractor",
     "__version__",
-    "icvf_policy_kwargs",
     "load_pretrainer",
     "make_pretrainer",
     "paper_alpha",

@@ -8,6 +8,7 @@ for resuming, the target network, optimizer and RNG states.
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,8 @@ from sb3_icvf.errors import CorruptFileError
 FORMAT = "sb3-icvf-checkpoint"
 VERSION = 1
 REQUIRED_KEYS = ("format", "version", "method", "config", "observation_space", "features_dim", "network")
+# members every zip written by an SB3 algorithm's ``save`` holds (a torch.save file is a zip too, of other names)
+SB3_ZIP_MEMBERS = frozenset({"data", "_stable_baselines3_version"})
 
 
 def atomic_save(obj: Any, path: str | os.PathLike) -> Path:
@@ -73,14 +76,32 @@ def check_space_compatible(trained: gym.spaces.Box, given: gym.spaces.Space, wha
         )
 
 
+def is_sb3_model_zip(path: str | os.PathLike) -> bool:
+    """True when ``path`` is a zip written by an SB3 algorithm's ``save`` (its ``data`` and version members)."""
+    try:
+        if not zipfile.is_zipfile(path):
+            return False
+        with zipfile.ZipFile(path) as archive:
+            return set(archive.namelist()) >= SB3_ZIP_MEMBERS
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
 def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[str, Any]:
     """Read and validate a checkpoint; missing, corrupt or foreign files raise errors naming ``path``.
 
-    A file torch cannot read (truncated, corrupt, not a ``torch.save`` file) raises :class:`CorruptFileError`.
+    A file torch cannot read (truncated, corrupt, not a ``torch.save`` file) raises :class:`CorruptFileError`;
+    an SB3 model zip (``model.save()``) raises a ValueError that says so.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
+    if is_sb3_model_zip(path):
+        raise ValueError(
+            f"{path} is not an sb3-icvf checkpoint (it is an SB3 model zip, written by an algorithm's save()): "
+            "give the .pt file of `sb3-icvf pretrain --out` or a pretrainer's save(); an SB3 model loads with "
+            "its algorithm's load()"
+        )
     try:
         ckpt = th.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for truncated or foreign files
@@ -95,3 +116,18 @@ def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[
     if method is not None and ckpt["method"] != method:
         raise ValueError(f"checkpoint {path} holds method {ckpt['method']!r}, expected {method!r}")
     return ckpt
+
+
+__all__ = [
+    "FORMAT",
+    "REQUIRED_KEYS",
+    "SB3_ZIP_MEMBERS",
+    "VERSION",
+    "atomic_save",
+    "check_space_compatible",
+    "describe_space",
+    "dict_to_space",
+    "is_sb3_model_zip",
+    "load_checkpoint",
+    "space_to_dict",
+]

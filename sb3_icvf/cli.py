@@ -5,6 +5,8 @@ dataset to a memory-mapped .npy folder, run the ``gridworld`` check,
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import difflib
 import json
 import sys
 from pathlib import Path
@@ -12,33 +14,173 @@ from typing import Any
 
 import yaml
 
+SET_EXAMPLE = "--set hidden_dims=[64,64] --set learning_rate=3e-4"
+SET_SYNTAX = f"each --set is one KEY=VALUE, the value read as YAML (e.g. {SET_EXAMPLE}; lists in brackets, no spaces)"
+
 
 def _parse_value(text: str) -> Any:
     """``key=value`` overrides are YAML scalars/lists (``hidden_dims=[64,16]``, ``lr=1e-3``)."""
     return yaml.safe_load(text)
 
 
-def _load_dataset(path: str, obs_key: str | None):
+def _config_label(cls: type) -> str:
+    """The name the config's own errors use for it (``ICVF``, ``VIP``, ...)."""
+    return cls.CONFIG_CLASS.__name__.removesuffix("Config")
+
+
+def _set_value(item: str, key: str, text: str, kind: str) -> Any:
+    """The value of one ``--set key=text`` for a config field of type ``kind``; a bad one names the key."""
+    try:
+        value = _parse_value(text)
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise ValueError(f"--set {item}: the value of {key} does not parse as YAML ({problem}); {SET_SYNTAX}") from None
+    if kind == "str":  # YAML reads no / on / 1 as other types; a string field takes the text itself
+        return value if isinstance(value, str) else text.strip()
+    if kind.startswith("tuple") and not (
+        isinstance(value, list) and value and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
+        raise ValueError(
+            f"--set {item}: {key} is a list of integers, written --set {key}=[64,64] (no spaces, or quote the "
+            f"whole argument), got {value!r}"
+        )
+    if kind == "dict":
+        if not isinstance(value, dict):
+            raise ValueError(f'--set {item}: {key} is a mapping, written --set "{key}={{pad: 4}}", got {value!r}')
+        glued = [k for k, v in value.items() if v is None and ":" in str(k)]
+        if glued:
+            raise ValueError(f'--set {item}: {key} needs a space after each colon, e.g. --set "{key}={{pad: 4}}"')
+    if kind == "bool" and not isinstance(value, bool):
+        raise ValueError(f"--set {item}: {key} is true or false, got {value!r}")
+    return value
+
+
+def parse_set_items(items: list[str] | None, cls: type) -> dict[str, Any]:
+    """The ``--set KEY=VALUE`` overrides for ``cls``'s config; a missing ``=``, unknown key or bad value names it."""
+    fields = {f.name: str(f.type) for f in dataclasses.fields(cls.CONFIG_CLASS)}
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set expects key=value, got {item!r}: {SET_SYNTAX}")
+        if key not in fields:
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"--set {item}: unknown {_config_label(cls)} config keys [{key!r}]{hint}; valid keys: {list(fields)}"
+            )
+        out[key] = _set_value(item, key, text, fields[key])
+    return out
+
+
+def _read_config_file(path: str) -> dict[str, Any]:
+    """The mapping of config keys in the ``--config`` YAML file."""
+    cfg_path = Path(path)
+    if not cfg_path.is_file():
+        raise FileNotFoundError(f"config file not found: {cfg_path}")
+    try:
+        loaded = yaml.safe_load(cfg_path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"config file {cfg_path} is not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(loaded, dict):
+        raise ValueError(f"{cfg_path} must hold a mapping of ICVF config keys, got {type(loaded).__name__}")
+    return loaded
+
+
+def _load_dataset(path: str, obs_key: str | None) -> Any:
+    """The PassiveDataset at ``path``: an .npz file, a .npy folder, else a Minari id or folder."""
     from sb3_icvf.data import PassiveDataset
     from sb3_icvf.data.npy_folder import is_npy_folder, load_npy_folder
 
     p = Path(path)
-    if p.suffix == ".npz":
-        return PassiveDataset.from_npz(p)
-    if is_npy_folder(p):
-        return load_npy_folder(p)
-    return PassiveDataset.from_minari(path, obs_key=obs_key)
+    try:
+        if p.suffix == ".npz":
+            return PassiveDataset.from_npz(p)
+        if is_npy_folder(p):
+            return load_npy_folder(p)
+        return PassiveDataset.from_minari(path, obs_key=obs_key)
+    except TypeError as exc:  # e.g. int64 observations: the message says what to cast to, this names the data
+        raise TypeError(f"{path}: {exc}") from exc
+
+
+def set_num_threads(n: int) -> None:
+    """``torch.set_num_threads(n)`` for ``n > 0``; 0 or -1 keep torch's default (one thread per core)."""
+    if n > 0:
+        import torch as th
+
+        th.set_num_threads(n)
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
     """Pre-train, in one process or, under torchrun, on every rank (DDP); only rank 0 logs and writes."""
     from sb3_icvf import distributed
 
+    set_num_threads(args.num_threads)
     info = distributed.init_from_env(timeout=args.dist_timeout)
     try:
         return _pretrain(args, info)
     finally:
         distributed.shutdown()
+
+
+def _checkpoint_header(path: Path, info: Any) -> dict[str, Any] | None:
+    """What resuming needs from the checkpoint at ``path`` (None: no file), read by rank 0 and broadcast."""
+    from sb3_icvf import distributed
+    from sb3_icvf.checkpoint import load_checkpoint
+
+    def read() -> dict[str, Any] | None:
+        if not path.exists():
+            return None
+        try:
+            ckpt = load_checkpoint(path)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; --out must be a checkpoint to resume: pass --overwrite to replace it") from exc
+        keys = ("method", "config", "features_dim", "num_timesteps", "distributed")
+        return {k: ckpt.get(k) for k in keys}
+
+    if not info.enabled:
+        return read()
+    header, error = None, None
+    if info.is_main:
+        try:
+            header = read()
+        except (ValueError, FileNotFoundError) as exc:
+            error = str(exc)
+    distributed.agree(error, info)
+    return distributed.broadcast_object(header, 0, info)
+
+
+def _resume_config(cls: type, header: dict[str, Any], given: dict[str, Any], args: argparse.Namespace, info: Any
+                   ) -> dict[str, Any]:
+    """The checkpoint's config, which a resumed run keeps; a key the command line sets otherwise is an error."""
+    from sb3_icvf import distributed
+
+    saved = cls.resolve_config(header["config"])
+    wanted = cls.resolve_config({**saved.to_dict(), **given})
+    differ = [k for k in cls.CONFIG_CLASS.field_names() if k != "batch_size" and getattr(saved, k) != getattr(wanted, k)]
+    if differ:
+        new, old = wanted.to_dict(), saved.to_dict()
+        pairs = ", ".join(f"{k}={new[k]!r} (the checkpoint has {old[k]!r})" for k in differ)
+        raise ValueError(
+            f"cannot resume {args.out}: --preset/--config/--set give {pairs}; a resumed run keeps the checkpoint's "
+            "config: leave those keys out to continue it, or pass --overwrite to train afresh with the new values"
+        )
+    saved_world = int((header.get("distributed") or {}).get("world_size", 1))
+    saved_global = saved.batch_size * saved_world
+    if args.global_batch_size is not None:
+        batch = distributed.per_rank_batch(args.global_batch_size, info.world_size)
+    elif "batch_size" in given:
+        batch = wanted.batch_size
+    else:  # the checkpoint's global batch, split over this run's ranks
+        batch = distributed.per_rank_batch(saved_global, info.world_size)
+    if batch * info.world_size != saved_global:
+        raise ValueError(
+            f"cannot resume {args.out}: batch_size differs: the checkpoint was trained with a global batch of "
+            f"{saved_global} ({saved_world} x {saved.batch_size}), this run's is {batch * info.world_size} "
+            f"({info.world_size} x {batch}); leave batch_size / --global-batch-size out to keep it, or pass --overwrite"
+        )
+    return {**wanted.to_dict(), "batch_size": batch}
 
 
 def _pretrain(args: argparse.Namespace, info: Any) -> int:
@@ -50,23 +192,34 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
     cls = method_class(args.method)
     if args.shard and args.method != "icvf":
         raise ValueError(f"--shard (episode sharding) is the ICVF's only; method {args.method!r} samples the whole dataset")
-    config: dict[str, Any] = {}
-    if args.config:
-        cfg_path = Path(args.config)
-        if not cfg_path.is_file():
-            raise FileNotFoundError(f"config file not found: {cfg_path}")
-        loaded = yaml.safe_load(cfg_path.read_text()) or {}
-        if not isinstance(loaded, dict):
-            raise ValueError(f"{cfg_path} must hold a mapping of ICVF config keys, got {type(loaded).__name__}")
-        config.update(loaded)
-    for item in args.set or []:
-        if "=" not in item:
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        key, value = item.split("=", 1)
-        config[key.strip()] = _parse_value(value)
-    if args.global_batch_size is not None:
-        if "batch_size" in config:
-            raise ValueError("give batch_size (per rank) or --global-batch-size, not both")
+    config: dict[str, Any] = _read_config_file(args.config) if args.config else {}
+    sets = parse_set_items(args.set, cls)
+    config.update(sets)
+    if args.global_batch_size is not None and "batch_size" in config:
+        raise ValueError("give batch_size (per rank) or --global-batch-size, not both")
+    out = Path(args.out)
+    header = None if args.overwrite else _checkpoint_header(out, info)
+    preset = args.preset
+    if header is not None:
+        if header["method"] != args.method:
+            raise ValueError(
+                f"--out {out} holds a {header['method']!r} checkpoint, not {args.method!r}: pass --method "
+                f"{header['method']} to resume it, or --overwrite to replace it"
+            )
+        given = {**(cls.PRESETS[preset] if preset else {}), **config}
+        config, preset = _resume_config(cls, header, given, args, info), None
+        done = int(header.get("num_timesteps") or 0)
+        if done >= args.steps:
+            if info.is_main:
+                print(
+                    f"sb3-icvf pretrain: {out} is already trained for {done} steps (--steps {args.steps}): left "
+                    f"unchanged; pass --steps above {done} to resume it, or --overwrite to train afresh",
+                    file=sys.stderr,
+                )
+                print(json.dumps({"checkpoint": str(out), "method": args.method, "steps": done,
+                                  "features_dim": int(header["features_dim"]), "unchanged": True}))
+            return 0
+    elif args.global_batch_size is not None:
         config["batch_size"] = distributed.per_rank_batch(args.global_batch_size, info.world_size)
     dataset = distributed.on_every_rank(
         lambda: _load_dataset(args.data, args.obs_key), f"cannot read the dataset {args.data!r}", info
@@ -78,7 +231,9 @@ def _pretrain(args: argparse.Namespace, info: Any) -> int:
             file=sys.stderr,
         )
     extra = {"shard": True} if args.shard else {}
-    model = cls(dataset, config, preset=args.preset, verbose=1, log_dir=args.log_dir, **extra)
+    model = cls(dataset, config, preset=preset, verbose=1, log_dir=args.log_dir, **extra)
+    if args.overwrite and info.is_main and out.is_file():
+        out.unlink()  # everything checked: train afresh (fit would resume a file still there)
     model.fit(
         args.steps,
         progress_bar=args.progress,
@@ -203,6 +358,59 @@ def cmd_videos(args: argparse.Namespace) -> int:
     return 0
 
 
+PRETRAIN_EPILOG = """\
+data (--data; its kind is told by the path):
+  FILE.npz       arrays of np.savez / np.savez_compressed, one row per time step, episode after episode:
+    observations   (N, ...) float32 state vectors (N, D) (float16 is kept, float64 copied to float32), or
+                   uint8 images: (N, C, H, W) channel-first, (N, H, W, C) (the channel axis, of 1, 3 or 4,
+                   is found) or (N, H, W) grayscale; uint8 (N, D) is read as vectors. Other dtypes (int64,
+                   bool, ...) are refused: cast to float32 (or to uint8 for 0..255 images). No NaN or Inf.
+    episode_ends   (N,) bool (or 0/1), True at the last row of each episode (the final row always ends
+                   one); row i -> i + 1 is a transition unless episode_ends[i]. Instead of it: dones,
+                   dones_float, or terminals / terminations / truncations / timeouts (OR-ed together).
+    optional       frame_stack (int k: each observation stacks k frames by index), image_layout ('chw' or
+                   'hwc'), context, sources, source_names, metadata, observation_low / observation_high:
+                   what PassiveDataset.save_npz writes.
+                 An uncompressed .npz is memory-mapped; a compressed one is read into memory.
+  FOLDER         a .npy folder (sb3-icvf convert): observations.npy and episode_ends.npy as above, plus an
+                 optional meta.json (image_layout, frame_stack, metadata); memory-mapped.
+  ID or FOLDER   anything else is a local Minari dataset: an id under $MINARI_DATASETS_PATH or a dataset
+                 folder; each episode's T + 1 observations are kept (the last ends it); dict observations
+                 need --obs-key.
+  e.g.  python -c "import numpy as np; np.savez('data.npz', episode_ends=np.arange(1000) % 100 == 99,
+            observations=np.random.randn(1000, 4).astype(np.float32))"
+        sb3-icvf pretrain --data data.npz --out icvf.pt --steps 2000 --set hidden_dims=[64,64]
+
+config: --preset, then --config FILE (a YAML mapping), then each --set KEY=VALUE in order; a --set value is
+  YAML: numbers (1e-3), true / false, lists --set hidden_dims=[64,64] (no spaces, or quote the argument),
+  mappings --set "augmentation={{pad: 4}}". {method} keys:{keys}
+  (other methods' keys: an unknown key's error lists them).
+
+--out, resuming and --overwrite:
+  no file at --out      train from step 0, writing --out every --checkpoint-interval steps and at the end.
+  fewer than --steps    resume exactly where it stopped, up to --steps, with the checkpoint's config: --preset,
+                        --config and --set may be left out; a key they do give must equal the checkpoint's
+                        (a different value is an error naming the key: change it with --overwrite). Under
+                        torchrun the global batch is kept (split over the new world size).
+  --steps or more       left unchanged (one line on stderr says so; the JSON line has "unchanged": true).
+  --overwrite           whatever is at --out (a checkpoint, or any other file) is deleted once the data
+                        and config are read, and training starts afresh.
+
+threads: --num-threads 1 (default) runs torch on one CPU thread per process: small networks train fastest
+  so, and processes sharing a machine (torchrun ranks, parallel runs) do not fight over its cores.
+"""
+
+
+def pretrain_epilog() -> str:
+    """The epilog of ``sb3-icvf pretrain --help``: data formats, config syntax, resume rules, threads."""
+    import textwrap
+
+    from sb3_icvf.icvf import ICVFConfig
+
+    keys = textwrap.fill(", ".join(ICVFConfig.field_names()), width=104, initial_indent="  ", subsequent_indent="  ")
+    return PRETRAIN_EPILOG.format(method="ICVF", keys="\n" + keys)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -211,17 +419,30 @@ def build_parser() -> argparse.ArgumentParser:
     from sb3_icvf.icvf import PRESETS
 
     p = sub.add_parser(
-        "pretrain", help="pre-train an ICVF (or --method vip|cpc|curl|apv) on a local .npz or Minari dataset (resumes --out)"
+        "pretrain",
+        help="pre-train an ICVF (or --method vip|cpc|curl|apv) on a local .npz, .npy folder or Minari dataset "
+        "(resumes --out)",
+        description="Pre-train a representation (the ICVF, or a comparison method) on observations-only data and "
+        "write a checkpoint for PretrainedFeaturesExtractor / pretrained_policy_kwargs.",
+        epilog=pretrain_epilog(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--method", default="icvf", choices=sorted(METHODS),
                    help="representation learner (default icvf; the others are the paper's comparison methods)")
-    p.add_argument("--data", required=True, help=".npz file, .npy folder, Minari dataset id or Minari dataset folder")
+    p.add_argument("--data", required=True, help=".npz file, .npy folder, Minari dataset id or Minari dataset folder "
+                   "(formats below)")
     p.add_argument("--obs-key", default=None, help="key of dict observations in a Minari dataset")
-    p.add_argument("--out", required=True, help="checkpoint path (resumed from when it exists)")
-    p.add_argument("--steps", type=int, required=True, help="total gradient steps")
+    p.add_argument("--out", required=True, help="checkpoint path (an unfinished one there is resumed; see below)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace whatever is at --out and train from step 0 with this command line's config")
+    p.add_argument("--steps", type=int, required=True, help="total gradient steps (a resumed run counts its own)")
     p.add_argument("--config", default=None, help="YAML mapping of the method's config keys")
     p.add_argument("--preset", default=None, choices=sorted(PRESETS))
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one config key")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override one config key, the value as YAML (repeatable): --set hidden_dims=[64,64]")
+    p.add_argument("--num-threads", type=int, default=1,
+                   help="torch CPU threads of this process (default 1, fastest for small networks and for several "
+                   "processes on a machine; -1: torch's default, one per core)")
     p.add_argument("--log-dir", default=None, help="folder for csv and tensorboard logs")
     p.add_argument("--log-interval", type=int, default=1000)
     p.add_argument("--checkpoint-interval", type=int, default=10_000)
@@ -350,6 +571,25 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
         return 1
+
+
+__all__ = [
+    "PRETRAIN_EPILOG",
+    "SET_EXAMPLE",
+    "SET_SYNTAX",
+    "build_parser",
+    "cmd_collect",
+    "cmd_collect_atari",
+    "cmd_collect_maze",
+    "cmd_convert",
+    "cmd_gridworld",
+    "cmd_pretrain",
+    "cmd_videos",
+    "main",
+    "parse_set_items",
+    "pretrain_epilog",
+    "set_num_threads",
+]
 
 
 if __name__ == "__main__":

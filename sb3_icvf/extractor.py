@@ -1,20 +1,24 @@
-"""``PretrainedFeaturesExtractor`` (alias ``ICVFFeaturesExtractor``): a pretrained phi(s) as a drop-in SB3
-``features_extractor_class``, for a checkpoint of any method (the ICVF or one of :mod:`sb3_icvf.baselines`).
+"""``PretrainedFeaturesExtractor``: a pretrained phi(s) as a drop-in SB3 ``features_extractor_class``, for a
+checkpoint of any method (the ICVF or one of :mod:`sb3_icvf.baselines`; see :mod:`sb3_icvf.methods`).
 
-    model = PPO("MlpPolicy", env, policy_kwargs=icvf_policy_kwargs("icvf.pt", freeze=True))
+    model = PPO("MlpPolicy", env, policy_kwargs=pretrained_policy_kwargs("icvf.pt", freeze=True))
 
 SB3 preprocesses observations (images / 255) before the extractor, exactly as the pretrainer
-does, so phi sees the same input in both places. :func:`icvf_policy_kwargs` reads the checkpoint's
+does, so phi sees the same input in both places. :func:`pretrained_policy_kwargs` reads the checkpoint's
 architecture spec up front and puts it in ``features_extractor_kwargs``, so ``model.save()`` stores
 it and ``Algo.load()`` rebuilds the extractor (weights from the zip) even after the checkpoint file
-is gone. The hand-written form ``dict(features_extractor_class=ICVFFeaturesExtractor,
+is gone. The hand-written form ``dict(features_extractor_class=PretrainedFeaturesExtractor,
 features_extractor_kwargs=dict(checkpoint="icvf.pt"))`` works too, but its zip names only the file,
 so loading it needs the checkpoint.
+
+The old names (``ICVFFeaturesExtractor``, ``icvf_policy_kwargs``, ``icvf_extractor_kwargs``) still work, with a
+``DeprecationWarning``; models saved under ``ICVFFeaturesExtractor`` load.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +26,9 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from sb3_icvf.baselines import METHODS
 from sb3_icvf.checkpoint import check_space_compatible, dict_to_space, load_checkpoint
 from sb3_icvf.icvf import ICVFConfig, build_network
+from sb3_icvf.methods import METHODS
 
 # method name in a checkpoint -> (config class, network builder); every registered pretrainer is here
 NETWORK_BUILDERS: dict[str, tuple[type, Any]] = {"icvf": (ICVFConfig, build_network)}
@@ -48,7 +52,7 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
     :param checkpoint: path of a checkpoint written by ``ICVF.save`` or a baseline method's ``save``.
     :param freeze: keep the representation fixed (no gradients) or finetune it with the policy.
     :param member: which ensemble member's phi to use.
-    :param spec: the checkpoint's architecture, recorded by :func:`icvf_policy_kwargs`; lets
+    :param spec: the checkpoint's architecture, recorded by :func:`pretrained_policy_kwargs`; lets
         ``Algo.load`` rebuild the extractor when the checkpoint file no longer exists (the zip holds
         the weights). Without it the checkpoint file must exist.
     :param standardize: ``{"mean": [...], "std": [...]}`` per feature (from :func:`feature_statistics`):
@@ -83,7 +87,7 @@ class PretrainedFeaturesExtractor(BaseFeaturesExtractor):
             except FileNotFoundError as exc:
                 raise FileNotFoundError(
                     f"{exc}; the policy's features_extractor_kwargs record no architecture 'spec' to rebuild it "
-                    "from (a model built with policy_kwargs=icvf_policy_kwargs(checkpoint) loads without the file)"
+                    "from (a model built with policy_kwargs=pretrained_policy_kwargs(checkpoint) loads without the file)"
                 ) from exc
             spec = _spec_from_checkpoint(ckpt)
         method = spec["method"]
@@ -156,7 +160,7 @@ def _check_standardize(standardize: dict[str, Any], dim: int) -> tuple[th.Tensor
 def feature_statistics(checkpoint: str | os.PathLike, observations: Any, observation_space: gym.spaces.Space, *,
                        member: int = 0, batch_size: int = 256, eps: float = 1e-6) -> dict[str, list[float]]:
     """Per-feature mean and std (+ ``eps``) of the checkpoint's phi over ``observations`` (raw, e.g. uint8
-    frames, preprocessed as SB3 does): the ``standardize`` entry of :func:`icvf_policy_kwargs`."""
+    frames, preprocessed as SB3 does): the ``standardize`` entry of :func:`pretrained_policy_kwargs`."""
     from stable_baselines3.common.preprocessing import preprocess_obs
 
     obs = th.as_tensor(observations)
@@ -172,12 +176,9 @@ def feature_statistics(checkpoint: str | os.PathLike, observations: Any, observa
     return {"mean": feats.mean(0).tolist(), "std": (feats.std(0) + eps).tolist()}
 
 
-#: the name this extractor had when it loaded ICVF checkpoints only (saved models and old code keep working)
-ICVFFeaturesExtractor = PretrainedFeaturesExtractor
-
-
-def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
-                          standardize: dict[str, Any] | None = None, include_state: bool = False) -> dict[str, Any]:
+def pretrained_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
+                                standardize: dict[str, Any] | None = None,
+                                include_state: bool = False) -> dict[str, Any]:
     """``features_extractor_kwargs`` for :class:`PretrainedFeaturesExtractor` with the checkpoint's architecture
     recorded now, so a saved model rebuilds the extractor from its zip alone."""
     kwargs = {
@@ -193,23 +194,47 @@ def icvf_extractor_kwargs(checkpoint: str | os.PathLike, *, freeze: bool = True,
     return kwargs
 
 
-def icvf_policy_kwargs(
+def pretrained_policy_kwargs(
     checkpoint: str | os.PathLike, *, freeze: bool = True, member: int = 0,
     standardize: dict[str, Any] | None = None, include_state: bool = False, **policy_kwargs: Any
 ) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (``[s, phi(s)]`` with ``include_state``; plus any
-    other ``policy_kwargs``), its spec recorded up front so ``Algo.load`` works after the checkpoint is deleted."""
+    """SB3 ``policy_kwargs`` using phi(s) of ``checkpoint`` (any method's; ``[s, phi(s)]`` with ``include_state``;
+    plus any other ``policy_kwargs``), its spec recorded up front so ``Algo.load`` works after the checkpoint is
+    deleted."""
     taken = sorted({"features_extractor_class", "features_extractor_kwargs"} & set(policy_kwargs))
     if taken:
-        raise TypeError(f"icvf_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
+        raise TypeError(f"pretrained_policy_kwargs sets {taken} itself; pass freeze= / member= instead")
     return {
         **policy_kwargs,
         "features_extractor_class": PretrainedFeaturesExtractor,
-        "features_extractor_kwargs": icvf_extractor_kwargs(checkpoint, freeze=freeze, member=member,
-                                                           standardize=standardize, include_state=include_state),
+        "features_extractor_kwargs": pretrained_extractor_kwargs(checkpoint, freeze=freeze, member=member,
+                                                                 standardize=standardize,
+                                                                 include_state=include_state),
     }
 
 
-#: the same for any method's checkpoint (the ICVF's or a baseline's): the names say what they take
-pretrained_policy_kwargs = icvf_policy_kwargs
-pretrained_extractor_kwargs = icvf_extractor_kwargs
+# the names from when only ICVF checkpoints loaded -> (the object, its new spelling); models saved with
+# ICVFFeaturesExtractor name it in their zip, and unpickling finds it here
+_DEPRECATED: dict[str, tuple[Any, str]] = {
+    "ICVFFeaturesExtractor": (PretrainedFeaturesExtractor, "sb3_icvf.PretrainedFeaturesExtractor"),
+    "icvf_policy_kwargs": (pretrained_policy_kwargs, "sb3_icvf.pretrained_policy_kwargs"),
+    "icvf_extractor_kwargs": (pretrained_extractor_kwargs, "sb3_icvf.extractor.pretrained_extractor_kwargs"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
+    if name in _DEPRECATED:
+        value, new = _DEPRECATED[name]
+        warnings.warn(f"sb3_icvf.extractor.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "NETWORK_BUILDERS",
+    "PretrainedFeaturesExtractor",
+    "feature_statistics",
+    "pretrained_extractor_kwargs",
+    "pretrained_policy_kwargs",
+]

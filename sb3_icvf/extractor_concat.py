@@ -36,8 +36,12 @@ _DEPRECATED = {
 
 
 def __getattr__(name: str) -> Any:
+    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
     if name in _DEPRECATED:
         value, new = _DEPRECATED[name]
         warnings.warn(f"sb3_icvf.extractor_concat.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__: list[str] = []  # only deprecated names are left here, reached through __getattr__

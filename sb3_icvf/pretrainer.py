@@ -106,7 +106,7 @@ def check_method(ckpt: dict[str, Any], method: str, path: str | os.PathLike, cls
     if ckpt["method"] != method:
         raise ValueError(
             f"checkpoint {path} holds method {ckpt['method']!r}, expected {method!r}: load it with the "
-            f"{ckpt['method']!r} class or with sb3_icvf.baselines.load_pretrainer(path), not {cls_name}"
+            f"{ckpt['method']!r} class or with sb3_icvf.load_pretrainer(path), not {cls_name}"
         )
 
 

@@ -179,3 +179,15 @@ def advantage_weight_stats(
         out["marked_share"] = float(m.mean())
         out["marked_weight_share"] = float(w[m].sum() / w.sum())
     return out
+
+
+__all__ = [
+    "advantage_weight_stats",
+    "feature_scale",
+    "feature_spread",
+    "linear_probe_rel_error",
+    "mlp_probe_r2",
+    "rankdata",
+    "spearman",
+    "svd_features",
+]

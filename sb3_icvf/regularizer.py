@@ -10,12 +10,15 @@ ICVF's psi, T, A, B; CPC's psi; CURL's W; APV's latent model) keep learning with
 
 from __future__ import annotations
 
+import warnings
+from typing import Any
+
 import torch as th
 from torch import nn
 
-from sb3_icvf.baselines import load_pretrainer
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.extractor import PretrainedFeaturesExtractor
+from sb3_icvf.methods import load_pretrainer
 from sb3_icvf.nets.icvf_heads import MultilinearICVF
 from sb3_icvf.pretrainer import Pretrainer
 
@@ -25,7 +28,7 @@ class PretrainRegularizer:
 
     Call :meth:`loss` before the learner's backward (it zeroes the heads' gradients), add the
     result to the learner's loss, then call :meth:`step` after the learner's optimiser step.
-    The paper's alpha per method and domain is :func:`sb3_icvf.baselines.paper_alpha`.
+    The paper's alpha per method and domain is :func:`sb3_icvf.methods.paper_alpha`.
     """
 
     def __init__(
@@ -33,8 +36,8 @@ class PretrainRegularizer:
     ) -> None:
         if not isinstance(extractor, PretrainedFeaturesExtractor):
             raise TypeError(
-                "representation_alpha > 0 needs features_extractor_class=PretrainedFeaturesExtractor "
-                f"(ICVFFeaturesExtractor), got {type(extractor).__name__}"
+                "representation_alpha > 0 needs features_extractor_class=PretrainedFeaturesExtractor, "
+                f"got {type(extractor).__name__}"
             )
         if alpha <= 0:
             raise ValueError(f"representation_alpha must be positive, got {alpha}")
@@ -82,5 +85,19 @@ class PretrainRegularizer:
         self.steps += 1
 
 
-#: the name from when the regulariser took ICVF checkpoints only
-ICVFRegularizer = PretrainRegularizer
+# the name from when the regulariser took ICVF checkpoints only -> (the object, its new spelling)
+_DEPRECATED: dict[str, tuple[Any, str]] = {
+    "ICVFRegularizer": (PretrainRegularizer, "sb3_icvf.regularizer.PretrainRegularizer"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The deprecated old name, with a ``DeprecationWarning`` naming the new spelling."""
+    if name in _DEPRECATED:
+        value, new = _DEPRECATED[name]
+        warnings.warn(f"sb3_icvf.regularizer.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["PretrainRegularizer"]

@@ -10,26 +10,12 @@ from stable_baselines3 import PPO
 
 from envs.gridworld import FOUR_ROOMS, GridLayout, collect_passive, goal_values, one_hot
 from sb3_icvf import IQL, OfflineDataset, PassiveDataset
-from sb3_icvf.baselines import (
-    APV,
-    CPC,
-    CURL,
-    METHODS,
-    PAPER_ALPHA,
-    VIP,
-    load_pretrainer,
-    make_pretrainer,
-    paper_alpha,
-)
+from sb3_icvf.baselines import APV, CPC, CURL, VIP
 from sb3_icvf.checkpoint import atomic_save, load_checkpoint
-from sb3_icvf.extractor import (
-    NETWORK_BUILDERS,
-    ICVFFeaturesExtractor,
-    PretrainedFeaturesExtractor,
-    pretrained_policy_kwargs,
-)
+from sb3_icvf.extractor import NETWORK_BUILDERS, PretrainedFeaturesExtractor, pretrained_policy_kwargs
+from sb3_icvf.methods import METHODS, PAPER_ALPHA, load_pretrainer, make_pretrainer, paper_alpha
 from sb3_icvf.probes import linear_probe_rel_error
-from sb3_icvf.regularizer import ICVFRegularizer, PretrainRegularizer
+from sb3_icvf.regularizer import PretrainRegularizer
 
 th.set_num_threads(1)
 
@@ -142,7 +128,7 @@ def test_checkpoint_loads_into_the_extractor_under_an_sb3_algorithm(
     model = PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=16, n_epochs=1, seed=0,
                 policy_kwargs=pretrained_policy_kwargs(checkpoints[method], freeze=True))
     extractor = model.policy.features_extractor
-    assert isinstance(extractor, PretrainedFeaturesExtractor) and isinstance(extractor, ICVFFeaturesExtractor)
+    assert isinstance(extractor, PretrainedFeaturesExtractor)
     obs = ds.get(np.arange(6))
     with th.no_grad():
         features = extractor(th.as_tensor(obs)).numpy()
@@ -172,7 +158,7 @@ def test_regulariser_adds_a_finite_term_through_the_shared_encoder(
     after = list(reg.pretrainer.network.parameters())
     if reg.heads_optimizer is not None:  # the heads learn with their own Adam
         assert any(not th.equal(a, b) for a, b in zip(before, after, strict=True))
-    assert reg.steps == 1 and ICVFRegularizer is PretrainRegularizer
+    assert reg.steps == 1
 
 
 @pytest.mark.parametrize("method", BASELINES)

@@ -100,8 +100,9 @@ class _Captured(Exception):
 
 
 def _capture(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, dict[str, Any]]]:
-    """Make ``make_pretrainer`` record (method, config) and stop there."""
+    """Make ``make_pretrainer`` record (method, config) and stop there (where it is defined and re-exported)."""
     import sb3_icvf.baselines as baselines
+    import sb3_icvf.methods as methods
 
     seen: list[tuple[str, dict[str, Any]]] = []
 
@@ -109,6 +110,7 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, dict[str, Any]]
         seen.append((method, dict(config or {})))
         raise _Captured
 
+    monkeypatch.setattr(methods, "make_pretrainer", fake)
     monkeypatch.setattr(baselines, "make_pretrainer", fake)
     return seen
 

@@ -21,7 +21,7 @@ from sb3_icvf.checkpoint import load_checkpoint
 from sb3_icvf.cli import main
 from sb3_icvf.data import OfflineDataset, PassiveDataset, io
 from sb3_icvf.errors import CorruptFileError
-from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 from sb3_icvf.icvf import ICVF
 
 KEEP = 1000  # bytes kept of a real file: its beginning, as an interrupted copy or download leaves it
@@ -297,8 +297,8 @@ def test_checkpoint_loaders(tmp_path, checkpoint) -> None:
         for read in (
             load_checkpoint,
             ICVF.load,
-            lambda p: ICVFFeaturesExtractor(space, checkpoint=str(p)),
-            icvf_policy_kwargs,
+            lambda p: PretrainedFeaturesExtractor(space, checkpoint=str(p)),
+            pretrained_policy_kwargs,
         ):
             with corrupt(bad):
                 read(bad)

@@ -20,7 +20,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from sb3_icvf import CQLSAC as TopLevelCQLSAC
 from sb3_icvf.algos import CQLSAC
 from sb3_icvf.data import OfflineDataset
-from sb3_icvf.extractor import ICVFFeaturesExtractor
+from sb3_icvf.extractor import PretrainedFeaturesExtractor
 from sb3_icvf.icvf import ICVF
 
 th.set_num_threads(1)
@@ -298,7 +298,7 @@ def test_separate_encoders_by_default(data):
 
 def test_icvf_regulariser_goes_through_the_critic_encoder(data, tmp_path):
     ckpt = ICVF(data.passive(), hidden_dims=(16, 8), batch_size=32).fit(3).save(tmp_path / "icvf.pt")
-    pk = {"features_extractor_class": ICVFFeaturesExtractor,
+    pk = {"features_extractor_class": PretrainedFeaturesExtractor,
           "features_extractor_kwargs": {"checkpoint": str(ckpt), "freeze": False}, "share_features_extractor": True}
     model = make(data, policy_kwargs=pk, passive_dataset=data.passive(), representation_alpha=10.0)
     assert model.regularizer.icvf.network.encoder is model.critic.features_extractor.encoder

@@ -355,7 +355,7 @@ def test_shard_plan_cuts_whole_episodes_and_names_impossible_splits() -> None:
 
 
 def _train_method(rank: int, method: str, steps: int) -> dict[str, Any]:
-    from sb3_icvf.baselines import make_pretrainer
+    from sb3_icvf.methods import make_pretrainer
 
     model = make_pretrainer(method, _dataset(), {"hidden_dims": (16, 8), "batch_size": 16}, seed=0, device="cpu")
     first = model._indices(0)[0].copy() if hasattr(model, "_indices") else None
@@ -369,7 +369,7 @@ def _train_method(rank: int, method: str, steps: int) -> dict[str, Any]:
 def test_every_method_sharing_the_trainer_runs_under_torchrun(method: str) -> None:
     """The comparison methods share the ICVF's trainer, so they run distributed too: rank 0's start,
     gradients averaged over ranks, parameters (and targets) identical on both ranks after k steps."""
-    from sb3_icvf.baselines import make_pretrainer
+    from sb3_icvf.methods import make_pretrainer
 
     rank0, rank1 = _ok(run_ranks(_train_method, method, 4))
     init = distributed.flat_parameters(

@@ -8,11 +8,11 @@ import pytest
 import torch as th
 from stable_baselines3.common.preprocessing import preprocess_obs
 
-from sb3_icvf.baselines import make_pretrainer
 from sb3_icvf.checkpoint import load_checkpoint
 from sb3_icvf.data import PassiveDataset
-from sb3_icvf.extractor import ICVFFeaturesExtractor, PretrainedFeaturesExtractor, icvf_extractor_kwargs
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_extractor_kwargs
 from sb3_icvf.icvf import ICVF, ICVFConfig
+from sb3_icvf.methods import make_pretrainer
 from sb3_icvf.nets.encoders import ENCODERS, NatureReleaseEncoder, build_encoder
 
 
@@ -113,7 +113,6 @@ def test_icvf_checkpoint_loads_into_the_features_extractor(tmp_path) -> None:
 
     space = model.observation_space  # (2, 44, 44) uint8: frame stack of 2
     extractor = PretrainedFeaturesExtractor(space, checkpoint=path)
-    assert ICVFFeaturesExtractor is PretrainedFeaturesExtractor
     # the extractor hands downstream phi(encoder(s)): d = hidden_dims[-1] features, not the encoder's 64 * 2 * 2
     assert isinstance(extractor.encoder, NatureReleaseEncoder) and extractor.encoder.features_dim == 256
     assert extractor.features_dim == 8
@@ -127,7 +126,7 @@ def test_icvf_checkpoint_loads_into_the_features_extractor(tmp_path) -> None:
     np.testing.assert_allclose(feats.numpy(), ICVF.load(path).representation(obs), atol=1e-5)
 
     # rebuilt from the recorded spec alone (what Algo.load does once the checkpoint file is gone)
-    kwargs = icvf_extractor_kwargs(path)
+    kwargs = pretrained_extractor_kwargs(path)
     path.unlink()
     rebuilt = PretrainedFeaturesExtractor(space, **kwargs)
     assert isinstance(rebuilt.encoder, NatureReleaseEncoder) and rebuilt.features_dim == 8

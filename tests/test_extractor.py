@@ -1,8 +1,14 @@
-"""ICVFFeaturesExtractor inside SB3 / sb3-contrib algorithms: freezing, finetuning, save/load, errors."""
+"""PretrainedFeaturesExtractor inside SB3 / sb3-contrib algorithms: freezing, finetuning, save/load, errors."""
 
 from __future__ import annotations
 
+import base64
+import io
+import json
+import pickle
 import shutil
+import warnings
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +19,7 @@ from stable_baselines3 import DQN, PPO, SAC
 
 from sb3_icvf.checkpoint import dict_to_space, load_checkpoint
 from sb3_icvf.data import PassiveDataset
-from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_policy_kwargs
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 from sb3_icvf.icvf import ICVF
 
 D = 8  # representation size of the test checkpoints
@@ -48,21 +54,21 @@ def _copy(src: str, tmp_path) -> str:
     return str(dst)
 
 
-def _extractors(model, targets: bool = True) -> list[ICVFFeaturesExtractor]:
+def _extractors(model, targets: bool = True) -> list[PretrainedFeaturesExtractor]:
     found = [
         m
         for name, m in model.policy.named_modules()
-        if isinstance(m, ICVFFeaturesExtractor) and (targets or "target" not in name)
+        if isinstance(m, PretrainedFeaturesExtractor) and (targets or "target" not in name)
     ]
     assert found, "the policy holds no ICVF features extractor"
     return found
 
 
-def _target_extractors(model) -> list[ICVFFeaturesExtractor]:
+def _target_extractors(model) -> list[PretrainedFeaturesExtractor]:
     return [
         m
         for name, m in model.policy.named_modules()
-        if isinstance(m, ICVFFeaturesExtractor) and "target" in name
+        if isinstance(m, PretrainedFeaturesExtractor) and "target" in name
     ]
 
 
@@ -71,7 +77,7 @@ def _ckpt_phi(path: str) -> dict[str, th.Tensor]:
     return {k.removeprefix("phi."): v for k, v in weights.items() if k.startswith("phi.")}
 
 
-def _same_phi(extractor: ICVFFeaturesExtractor, phi: dict[str, th.Tensor]) -> bool:
+def _same_phi(extractor: PretrainedFeaturesExtractor, phi: dict[str, th.Tensor]) -> bool:
     state = extractor.phi.state_dict()
     assert state.keys() == phi.keys()
     return all(th.equal(state[k].cpu(), phi[k]) for k in phi)
@@ -80,9 +86,9 @@ def _same_phi(extractor: ICVFFeaturesExtractor, phi: dict[str, th.Tensor]) -> bo
 def _policy_kwargs(ckpt: str, freeze: bool = True, *, by_hand: bool = False) -> dict:
     """The one-line drop-in (the spec recorded up front), or the hand-written dict (no spec)."""
     if not by_hand:
-        return icvf_policy_kwargs(ckpt, freeze=freeze, net_arch=[16])
+        return pretrained_policy_kwargs(ckpt, freeze=freeze, net_arch=[16])
     return {
-        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_class": PretrainedFeaturesExtractor,
         "features_extractor_kwargs": {"checkpoint": ckpt, "freeze": freeze},
         "net_arch": [16],
     }
@@ -202,6 +208,64 @@ def test_unfrozen_extractor_is_finetuned(algo: type, cartpole_ckpt: str, tmp_pat
         assert th.equal(loaded_online.state_dict()[k], v)
 
 
+def _zip_policy_kwargs(zip_path) -> bytes:
+    """The pickled ``policy_kwargs`` in an SB3 zip (cloudpickle, base64 in the ``data`` JSON)."""
+    with zipfile.ZipFile(zip_path) as zf:
+        return base64.b64decode(json.loads(zf.read("data"))["policy_kwargs"][":serialized:"])
+
+
+class _OldNamePickler(pickle.Pickler):
+    """Pickles the extractor class under its old name, as zips saved before the rename hold it."""
+
+    def reducer_override(self, obj):
+        return "ICVFFeaturesExtractor" if obj is PretrainedFeaturesExtractor else NotImplemented
+
+
+def _as_old_zip(model, src, dst) -> None:
+    """Copy of the zip ``src`` whose ``policy_kwargs`` name ``sb3_icvf.extractor.ICVFFeaturesExtractor``."""
+    buf = io.BytesIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # pickling looks the old name up
+        _OldNamePickler(buf, protocol=pickle.DEFAULT_PROTOCOL).dump(model.policy_kwargs)
+    old = buf.getvalue()
+    assert b"ICVFFeaturesExtractor" in old and b"PretrainedFeaturesExtractor" not in old
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            content = zin.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data["policy_kwargs"][":serialized:"] = base64.b64encode(old).decode()
+                content = json.dumps(data).encode()
+            zout.writestr(item, content)
+
+
+def test_saved_zip_names_the_canonical_class_and_loads_without_a_deprecation(cartpole_ckpt: str,
+                                                                             tmp_path) -> None:
+    model = _make(DQN, "CartPole-v1", _copy(cartpole_ckpt, tmp_path))
+    model.save(tmp_path / "model.zip")
+    raw = _zip_policy_kwargs(tmp_path / "model.zip")
+    assert b"sb3_icvf.extractor" in raw and b"PretrainedFeaturesExtractor" in raw and b"ICVF" not in raw
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        loaded = DQN.load(tmp_path / "model.zip", device="cpu")
+    assert not [w for w in seen if "sb3_icvf" in str(w.message) and issubclass(w.category, DeprecationWarning)]
+    assert type(loaded.policy.q_net.features_extractor) is PretrainedFeaturesExtractor
+
+
+def test_zip_saved_under_the_old_class_name_still_loads(cartpole_ckpt: str, tmp_path) -> None:
+    model = _make(DQN, "CartPole-v1", _copy(cartpole_ckpt, tmp_path))
+    model.save(tmp_path / "new.zip")
+    _as_old_zip(model, tmp_path / "new.zip", tmp_path / "old.zip")
+    (tmp_path / "icvf.pt").unlink()  # the zip alone rebuilds the extractor
+    with pytest.warns(DeprecationWarning, match=r"ICVFFeaturesExtractor is deprecated; use sb3_icvf\.Pretrained"):
+        loaded = DQN.load(tmp_path / "old.zip", device="cpu")
+    assert type(loaded.policy.q_net.features_extractor) is PretrainedFeaturesExtractor
+    obs = _obs_batch("CartPole-v1")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    for k, v in model.policy.state_dict().items():
+        assert th.equal(loaded.policy.state_dict()[k], v), k
+
+
 def test_checkpoint_file_still_present_at_load_time(cartpole_ckpt: str, tmp_path) -> None:
     """With the checkpoint still there, the zip's (finetuned) weights win over the file's."""
     ckpt = _copy(cartpole_ckpt, tmp_path)
@@ -216,25 +280,25 @@ def test_checkpoint_file_still_present_at_load_time(cartpole_ckpt: str, tmp_path
 def test_policy_kwargs_record_the_spec_up_front(cartpole_ckpt: str, tmp_path) -> None:
     """The spec is in the kwargs before SB3 sees them; the extractor rebuilds from it, however it is called."""
     ckpt = _copy(cartpole_ckpt, tmp_path)
-    kwargs = icvf_policy_kwargs(ckpt, freeze=False, member=0, net_arch=[16])
+    kwargs = pretrained_policy_kwargs(ckpt, freeze=False, member=0, net_arch=[16])
     raw = load_checkpoint(ckpt)
     extractor_kwargs = kwargs["features_extractor_kwargs"]
-    assert kwargs["features_extractor_class"] is ICVFFeaturesExtractor and kwargs["net_arch"] == [16]
+    assert kwargs["features_extractor_class"] is PretrainedFeaturesExtractor and kwargs["net_arch"] == [16]
     spec = extractor_kwargs["spec"]
     assert sorted(spec) == ["config", "features_dim", "method", "observation_space"]
     assert (spec["method"], spec["config"], spec["features_dim"]) == (raw["method"], raw["config"], D)
     assert dict_to_space(spec["observation_space"]) == dict_to_space(raw["observation_space"])
     assert extractor_kwargs["freeze"] is False and extractor_kwargs["member"] == 0
     space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
-    first = ICVFFeaturesExtractor(space, **extractor_kwargs)
+    first = PretrainedFeaturesExtractor(space, **extractor_kwargs)
     (tmp_path / "icvf.pt").unlink()
-    rebuilt = ICVFFeaturesExtractor(space, **extractor_kwargs)  # no file, no SB3 policy around it
+    rebuilt = PretrainedFeaturesExtractor(space, **extractor_kwargs)  # no file, no SB3 policy around it
     assert rebuilt.features_dim == first.features_dim == D and rebuilt.spec is extractor_kwargs["spec"]
     assert {k: v.shape for k, v in rebuilt.state_dict().items()} == {k: v.shape for k, v in first.state_dict().items()}
     with pytest.raises(TypeError, match="sets .*features_extractor_class"):
-        icvf_policy_kwargs(cartpole_ckpt, features_extractor_class=ICVFFeaturesExtractor)
+        pretrained_policy_kwargs(cartpole_ckpt, features_extractor_class=PretrainedFeaturesExtractor)
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
-        icvf_policy_kwargs(tmp_path / "icvf.pt")
+        pretrained_policy_kwargs(tmp_path / "icvf.pt")
 
 
 def test_hand_written_kwargs_need_the_checkpoint_to_load(cartpole_ckpt: str, tmp_path) -> None:
@@ -247,7 +311,7 @@ def test_hand_written_kwargs_need_the_checkpoint_to_load(cartpole_ckpt: str, tmp
     for k, v in model.policy.state_dict().items():
         assert th.equal(loaded.policy.state_dict()[k], v), k
     (tmp_path / "icvf.pt").unlink()
-    with pytest.raises(FileNotFoundError, match=r"checkpoint not found.*icvf_policy_kwargs"):
+    with pytest.raises(FileNotFoundError, match=r"checkpoint not found.*pretrained_policy_kwargs"):
         PPO.load(tmp_path / "model.zip", device="cpu")
 
 
@@ -255,13 +319,13 @@ def test_mismatched_observation_space(pendulum_ckpt: str) -> None:
     with pytest.raises(ValueError, match=r"observation space mismatch.*\(3,\).*\(4,\)"):
         _make(PPO, "CartPole-v1", pendulum_ckpt)
     with pytest.raises(ValueError, match="observation space mismatch"):
-        ICVFFeaturesExtractor(gym.spaces.Box(0, 255, (3, 16, 16), np.uint8), checkpoint=pendulum_ckpt)
+        PretrainedFeaturesExtractor(gym.spaces.Box(0, 255, (3, 16, 16), np.uint8), checkpoint=pendulum_ckpt)
 
 
 def test_missing_checkpoint_without_spec(tmp_path) -> None:
     space = gym.spaces.Box(-1, 1, (4,), np.float32)
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
-        ICVFFeaturesExtractor(space, checkpoint=str(tmp_path / "gone.pt"))
+        PretrainedFeaturesExtractor(space, checkpoint=str(tmp_path / "gone.pt"))
     with pytest.raises(FileNotFoundError, match="checkpoint not found"):
         PPO("MlpPolicy", "CartPole-v1", policy_kwargs=_policy_kwargs(str(tmp_path / "gone.pt"), by_hand=True), device="cpu")
 
@@ -270,7 +334,7 @@ def test_corrupt_checkpoint(tmp_path) -> None:
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00" * 100)
     with pytest.raises(ValueError, match="checkpoint .*bad.pt is truncated or corrupt"):
-        ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=str(bad))
+        PretrainedFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=str(bad))
 
 
 def test_member_choice(cartpole_ckpt: str) -> None:
@@ -278,13 +342,13 @@ def test_member_choice(cartpole_ckpt: str) -> None:
     icvf = ICVF.load(cartpole_ckpt)
     obs = _vectors(6, 4, seed=5)
     for member in (0, 1):
-        ex = ICVFFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=member)
+        ex = PretrainedFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=member)
         with th.no_grad():
             np.testing.assert_allclose(
                 ex(th.as_tensor(obs)).numpy(), icvf.representation(obs, member=member), atol=1e-6
             )
     with pytest.raises(ValueError, match=r"member must lie in \[0, 2\)"):
-        ICVFFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=2)
+        PretrainedFeaturesExtractor(space, checkpoint=cartpole_ckpt, member=2)
 
 
 class _TinyImageEnv(gym.Env):
@@ -344,7 +408,7 @@ def test_image_env_with_impala_checkpoint(tmp_path) -> None:
 
 
 def test_apply_still_applies_other_functions(cartpole_ckpt: str) -> None:
-    ex = ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=cartpole_ckpt)
+    ex = PretrainedFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=cartpole_ckpt)
     seen = []
     ex.apply(seen.append)
     assert ex in seen and ex.phi in seen
@@ -352,7 +416,7 @@ def test_apply_still_applies_other_functions(cartpole_ckpt: str) -> None:
 
 def test_monolithic_checkpoint_gives_its_phi(tmp_path) -> None:
     ckpt = _train_checkpoint(tmp_path / "mono.pt", _vectors(160, 4), 40, variant="monolithic")
-    ex = ICVFFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=ckpt)
+    ex = PretrainedFeaturesExtractor(gym.spaces.Box(-1, 1, (4,), np.float32), checkpoint=ckpt)
     model = ICVF.load(ckpt)
     assert ex.features_dim == model.features_dim == model.config.hidden_dims[-1] and ex.phi is not None
     obs = _vectors(5, 4, seed=9)
@@ -372,7 +436,7 @@ def test_standardized_features_have_unit_scale_and_survive_save_and_load(tmp_pat
     raw = ICVF.load(ckpt).representation(obs)
     np.testing.assert_allclose(stats["mean"], raw.mean(0), rtol=1e-4, atol=1e-6)
     model = PPO("CnnPolicy", _TinyImageEnv(), n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu",
-                policy_kwargs=icvf_policy_kwargs(ckpt, net_arch=[16], standardize=stats))
+                policy_kwargs=pretrained_policy_kwargs(ckpt, net_arch=[16], standardize=stats))
     with th.no_grad():
         feats = model.policy.extract_features(th.as_tensor(obs), model.policy.features_extractor).numpy()
     np.testing.assert_allclose(feats.mean(0), 0.0, atol=1e-3)
@@ -398,8 +462,8 @@ def test_bad_standardize_entries_are_named(cartpole_ckpt: str) -> None:
                        ({**good, "std": [float("nan")] * D}, "NaN or infinite"),
                        ({**good, "std": [0.0] * D}, "must be positive")]:
         with pytest.raises(ValueError, match=match):
-            ICVFFeaturesExtractor(space, cartpole_ckpt, standardize=bad)
+            PretrainedFeaturesExtractor(space, cartpole_ckpt, standardize=bad)
     with pytest.raises(ValueError, match="at least 2 observations"):
         feature_statistics(cartpole_ckpt, np.zeros((1, 4), np.float32), space)
-    plain = ICVFFeaturesExtractor(space, cartpole_ckpt)
+    plain = PretrainedFeaturesExtractor(space, cartpole_ckpt)
     assert plain.feature_mean is None and "feature_mean" not in plain.state_dict()

@@ -31,7 +31,7 @@ from sb3_icvf.algos import CQLQRDQN, IQL, DatasetReplayBuffer
 from sb3_icvf.checkpoint import load_checkpoint
 from sb3_icvf.data import OfflineDataset, PassiveDataset
 from sb3_icvf.experiments.offline_sanity import cartpole_controller, collect, pendulum_controller
-from sb3_icvf.extractor import ICVFFeaturesExtractor
+from sb3_icvf.extractor import PretrainedFeaturesExtractor
 from sb3_icvf.icvf import ICVF
 
 ENV_IDS = {"iql": "Pendulum-v1", "cql": "CartPole-v1"}
@@ -185,7 +185,7 @@ def algo(request) -> str:
 
 def icvf_kwargs(checkpoint: Path, freeze: bool) -> dict[str, Any]:
     return {
-        "features_extractor_class": ICVFFeaturesExtractor,
+        "features_extractor_class": PretrainedFeaturesExtractor,
         "features_extractor_kwargs": {"checkpoint": str(checkpoint), "freeze": freeze},
     }
 
@@ -554,7 +554,7 @@ def test_iql_cosine_actor_lr_decays_to_zero(datasets):
 def test_iql_features_extractor_goes_to_v_only(datasets, checkpoints):
     model = make_model("iql", policy_kwargs=icvf_kwargs(checkpoints["iql"], freeze=True))
     p = model.policy
-    assert isinstance(p.vf_features_extractor, ICVFFeaturesExtractor)
+    assert isinstance(p.vf_features_extractor, PretrainedFeaturesExtractor)
     assert isinstance(p.qf_features_extractor, FlattenExtractor)
     assert isinstance(p.pi_features_extractor, FlattenExtractor)
     assert p.qf_features_extractor is not p.pi_features_extractor
@@ -711,7 +711,7 @@ def test_cql_exploration_rate_is_eval_epsilon(datasets, tmp_path):
 def test_frozen_representation_is_unchanged(algo, datasets, checkpoints):
     model = make_model(algo, dataset=datasets[algo], policy_kwargs=icvf_kwargs(checkpoints[algo], freeze=True))
     extractor = representation_extractor(model)
-    assert isinstance(extractor, ICVFFeaturesExtractor) and extractor.phi is not None
+    assert isinstance(extractor, PretrainedFeaturesExtractor) and extractor.phi is not None
     ckpt = load_checkpoint(checkpoints[algo])["network"]
     for key, value in extractor.phi.state_dict().items():  # the pretrained phi, loaded
         assert th.equal(value, ckpt[f"phi.{key}"])
@@ -817,9 +817,9 @@ def test_representation_alpha_without_passive_data(algo, datasets, checkpoints):
 
 def test_representation_alpha_needs_an_icvf_extractor(algo, datasets):
     data = datasets[algo]
-    with pytest.raises(TypeError, match="ICVFFeaturesExtractor"):
+    with pytest.raises(TypeError, match="PretrainedFeaturesExtractor"):
         make_model(algo, dataset=data, passive_dataset=data.passive(), representation_alpha=10.0)
-    with pytest.raises(TypeError, match="ICVFFeaturesExtractor"):
+    with pytest.raises(TypeError, match="PretrainedFeaturesExtractor"):
         make_model(algo, dataset=data, policy_kwargs={"features_extractor_class": LinearExtractor},
                    passive_dataset=data.passive(), representation_alpha=10.0)
 

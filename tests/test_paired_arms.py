@@ -20,7 +20,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from sb3_icvf.algos import CQLSAC, IQL
 from sb3_icvf.algos.iql.policies import ComponentRNG
 from sb3_icvf.data import PassiveDataset
-from sb3_icvf.extractor import PretrainedFeaturesExtractor, icvf_policy_kwargs
+from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 from sb3_icvf.icvf import ICVF
 
 ENV_ID = "Pendulum-v1"
@@ -57,7 +57,7 @@ def checkpoints(tmp_path_factory) -> dict[int, str]:
 
 
 def pretrained(checkpoint: str, **policy_kwargs: Any) -> dict[str, Any]:
-    return icvf_policy_kwargs(checkpoint, freeze=True, **policy_kwargs)
+    return pretrained_policy_kwargs(checkpoint, freeze=True, **policy_kwargs)
 
 
 def make_iql(policy_kwargs: dict | None = None, seed: int = 0) -> IQL:

@@ -83,7 +83,7 @@ def test_cli_pretrain_and_resume(tmp_path, capsys):
 
 @pytest.mark.parametrize("method", ["vip", "cpc", "curl", "apv"])
 def test_cli_pretrain_another_method(tmp_path, capsys, method):
-    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.methods import load_pretrainer
 
     data = _npz(tmp_path)
     ckpt = tmp_path / f"{method}.pt"

@@ -100,7 +100,7 @@ def test_cql_qrdqn_on_cartpole(zoo):
 
 def test_pretrain_then_iql_on_the_checkpoint(zoo):
     from sb3_icvf.algos import IQL
-    from sb3_icvf.extractor import ICVFFeaturesExtractor
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
 
     icvf_conf = write_conf(zoo["root"] / "icvf.yml", SWEEP, n_timesteps=20, dataset=TINY_SWEEP, hidden_dims=[16, 16],
                            batch_size=32, ensemble_size=1)
@@ -113,7 +113,7 @@ def test_pretrain_then_iql_on_the_checkpoint(zoo):
           "--eval-freq", "-1", "--verbose", "0"])
     ckpt.unlink()  # the zip records the extractor's architecture: it loads without the checkpoint
     model = IQL.load(zoo["root"] / "logs_icvf" / "iql" / f"{SWEEP}_1" / f"{SWEEP}.zip")
-    assert isinstance(model.policy.vf_features_extractor, ICVFFeaturesExtractor)
+    assert isinstance(model.policy.vf_features_extractor, PretrainedFeaturesExtractor)
     assert model.representation_alpha == 1.0 and not model.policy.vf_features_extractor.freeze
 
 
@@ -239,3 +239,135 @@ def test_recipe_env_ids_are_registered(capsys):
     assert {r.env_id for r in RECIPES.values()} <= set(gym.envs.registry)
     assert main(["recipes"]) == 0
     assert f"recipe:sweep/gripper-state-mixed  [{SWEEP}]  expert=30 noisy=60" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- rl_zoo3's own algorithms
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory) -> dict[int, Path]:
+    """Tiny ICVF checkpoints (2 steps, phi of 8 features) on random 3- and 4-vectors (Pendulum, CartPole)."""
+    pytest.importorskip("rl_zoo3")
+    from sb3_icvf.data import PassiveDataset
+    from sb3_icvf.icvf import ICVF
+
+    root = tmp_path_factory.mktemp("ckpt")
+    out = {}
+    for dim in (3, 4):
+        obs = np.random.default_rng(dim).standard_normal((200, dim)).astype(np.float32)
+        data = PassiveDataset.from_arrays(obs, np.arange(200) % 50 == 49)
+        out[dim] = root / f"icvf{dim}.pt"
+        ICVF(data, {"hidden_dims": [16, 8], "ensemble_size": 1, "batch_size": 16}).fit(2, checkpoint_path=out[dim], log_interval=0)
+    return out
+
+
+def _capture_script(monkeypatch, module: str, function: str) -> list[list[str]]:
+    """Replace rl_zoo3's script ``module.function`` by one that records ``sys.argv``."""
+    import importlib
+
+    seen: list[list[str]] = []
+    monkeypatch.setattr(importlib.import_module(module), function, lambda: seen.append(sys.argv[1:]))
+    return seen
+
+
+def test_every_algo_trains_on_one_thread_unless_told(monkeypatch):
+    pytest.importorskip("rl_zoo3")
+    train = _capture_script(monkeypatch, "rl_zoo3.train", "train")
+    enjoy = _capture_script(monkeypatch, "rl_zoo3.enjoy", "enjoy")
+    main(["train", "--algo", "sac", "--env", "Pendulum-v1"])
+    main(["train", "--algo", "ppo", "--env", "CartPole-v1", "--num-threads", "4"])
+    main(["train", "--algo", "dqn", "--env", "CartPole-v1", "--num-threads=-1"])
+    main(["enjoy", "--algo", "td3", "--env", "Pendulum-v1"])
+    assert train == [["--algo", "sac", "--env", "Pendulum-v1", "--num-threads", "1"],
+                     ["--algo", "ppo", "--env", "CartPole-v1", "--num-threads", "4"],
+                     ["--algo", "dqn", "--env", "CartPole-v1", "--num-threads=-1"]]
+    assert enjoy == [["--algo", "td3", "--env", "Pendulum-v1", "--num-threads", "1"]]
+
+
+ONLINE_RUNS = {  # rl_zoo3's own hyperparameters for the env, shrunk by -params to a few updates
+    "sac": ("Pendulum-v1", 3, ["learning_starts:0", "batch_size:8", "buffer_size:100"], "20"),
+    "td3": ("Pendulum-v1", 3, ["learning_starts:0", "batch_size:8", "buffer_size:100", "train_freq:1",
+                               "gradient_steps:1"], "20"),
+    "ppo": ("CartPole-v1", 4, ["n_envs:1", "n_steps:32", "batch_size:16", "n_epochs:1"], "32"),
+    "dqn": ("CartPole-v1", 4, ["learning_starts:0", "batch_size:8", "buffer_size:100", "train_freq:4",
+                               "gradient_steps:1"], "20"),
+}
+
+
+@pytest.mark.parametrize("algo", sorted(ONLINE_RUNS))
+def test_online_algos_take_a_checkpoint(tmp_path, checkpoints, algo):
+    import shutil
+
+    import rl_zoo3
+    import torch as th
+
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+    env_id, dim, params, steps = ONLINE_RUNS[algo]
+    ckpt = tmp_path / "icvf.pt"
+    shutil.copy(checkpoints[dim], ckpt)
+    mode = ["representation_mode:'finetuned'"] if algo == "ppo" else []  # frozen is the default
+    main(["train", "--algo", algo, "--env", env_id, "-n", steps, "-f", str(tmp_path / "logs"), "--eval-freq", "-1",
+          "--verbose", "0", "--seed", "0", "-params", f"checkpoint:'{ckpt}'", *mode, *params])
+    zip_path = tmp_path / "logs" / algo / f"{env_id}_1" / f"{env_id}.zip"
+    trained = th.load(ckpt, weights_only=True)["network"]
+    ckpt.unlink()  # the zip records the extractor's architecture: SB3's own class loads it without the file
+    base = rl_zoo3.ALGOS[algo]._base()
+    model = base.load(zip_path, device="cpu")
+    extractors = [m for m in model.policy.modules() if isinstance(m, PretrainedFeaturesExtractor)]
+    assert extractors and all(e.freeze is (algo != "ppo") for e in extractors)
+    if algo != "ppo":  # frozen: the weights are still the checkpoint's after the updates (a target copy's
+        for extractor in extractors:  # Polyak average of two equal tensors may move by rounding)
+            for key, value in extractor.state_dict().items():
+                assert th.allclose(value, trained[key], rtol=1e-5, atol=1e-7), key
+    else:
+        assert all(p.requires_grad for p in extractors[0].parameters())
+
+
+def test_online_checkpoint_errors_are_one_line(tmp_path, checkpoints):
+    from stable_baselines3 import PPO
+
+    logs = tmp_path / "logs"
+    train = ["train", "--algo", "sac", "--env", "Pendulum-v1", "-n", "5", "-f", str(logs), "--eval-freq", "-1"]
+    with pytest.raises(ZooDataNotFoundError, match=r"checkpoint .*none.pt not found.*sb3_icvf.zoo pretrain"):
+        main([*train, "-params", f"checkpoint:'{tmp_path / 'none.pt'}'"])
+    model_zip = tmp_path / "ppo.zip"
+    PPO("MlpPolicy", "CartPole-v1", n_steps=16, batch_size=16).save(model_zip)
+    with pytest.raises(ZooConfigError, match=r"checkpoint: .*ppo.zip is not an sb3-icvf checkpoint \(it is an SB3 model zip"):
+        main([*train, "-params", f"checkpoint:'{model_zip}'"])
+    with pytest.raises(ZooConfigError, match=r"regularised .* is the offline learners'"):
+        main([*train, "-params", f"checkpoint:'{checkpoints[3]}'", "representation_mode:'regularised'"])
+    with pytest.raises(ZooConfigError, match=r"\['representation_mode'\] need a checkpoint"):
+        main([*train, "-params", "representation_mode:'frozen'"])
+    assert not logs.exists()  # all checked before rl_zoo3 made a run folder
+    with pytest.raises(ZooConfigError, match=r"zoo SAC: \['alpha'\] are keys of the offline learners"):
+        main([*train, "-params", f"checkpoint:'{checkpoints[3]}'", "alpha:1.0"])
+    with pytest.raises(ZooConfigError, match=r"zoo SAC: unknown key\(s\) \['learning_rat'\]; valid keys: \[.*'learning_rate'"):
+        main([*train, "-params", "learning_rat:1.0"])
+
+
+def test_online_space_mismatch_exits_2_in_one_line(tmp_path, checkpoints):
+    """End to end: a checkpoint of 3-vectors on CartPole's 4-vectors names both spaces, exit status 2."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_icvf.zoo", "train", "--algo", "dqn", "--env", "CartPole-v1", "-n", "5",
+         "-f", str(tmp_path / "logs"), "--eval-freq", "-1", "-params", f"checkpoint:'{checkpoints[3]}'"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        f"error: zoo DQN: observation space mismatch: the checkpoint {checkpoints[3]} was trained on vector (3,) "
+        "float32 observations, but this one is vector (4,) float32"
+    )
+
+
+def test_register_wraps_rl_zoo3s_algorithms():
+    rl_zoo3 = pytest.importorskip("rl_zoo3")
+    from stable_baselines3 import SAC
+
+    from sb3_icvf.zoo import register
+    from sb3_icvf.zoo.algos import ONLINE_ALGOS, ZooSAC
+
+    register()
+    register()  # idempotent
+    assert rl_zoo3.ALGOS["sac"] is ZooSAC and issubclass(ZooSAC, SAC) and ZooSAC._base() is SAC
+    assert {name for name, cls in rl_zoo3.ALGOS.items() if cls in ONLINE_ALGOS.values()} == set(ONLINE_ALGOS)
+    assert rl_zoo3.ALGOS["ars"].__name__ == "ARS"  # its policies take no features extractor

@@ -17,7 +17,7 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_icvf.checkpoint import check_space_compatible
-from sb3_icvf.regularizer import ICVFRegularizer
+from sb3_icvf.regularizer import PretrainRegularizer
 
 
 class DatasetReplayBuffer:
@@ -115,7 +115,7 @@ class OfflineAlgorithmMixin:
 
     dataset: Any = None
     passive_dataset: Any = None
-    regularizer: ICVFRegularizer | None = None
+    regularizer: PretrainRegularizer | None = None
     representation_alpha: float = 0.0
 
     def _representation_extractor(self) -> Any:
@@ -131,7 +131,7 @@ class OfflineAlgorithmMixin:
         if self.representation_alpha > 0:
             if passive_dataset is None:
                 raise ValueError("representation_alpha > 0 needs a passive_dataset")
-            self.regularizer = ICVFRegularizer(
+            self.regularizer = PretrainRegularizer(
                 self._representation_extractor(), passive_dataset, self.representation_alpha, self.device
             )
 
@@ -192,3 +192,6 @@ class OfflineAlgorithmMixin:
                 self.logger.dump(step=self.num_timesteps)
         callback.on_training_end()
         return self
+
+
+__all__ = ["DatasetReplayBuffer", "OfflineAlgorithmMixin"]

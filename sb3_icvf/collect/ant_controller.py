@@ -165,3 +165,13 @@ class AntController:
                 f"the waypoint must have shape {ant_obs.shape[:-1] + (2,)}, got {waypoint.shape}"
             )
         return self.act(ant_obs, waypoint - ant_obs[..., :2])
+
+
+__all__ = [
+    "DEFAULT_CONTROLLER_PATH",
+    "FORMAT",
+    "OBSERVATION_LAYOUT",
+    "VERSION",
+    "AntController",
+    "export_actor",
+]

@@ -244,3 +244,6 @@ def collect_atari(
         "seconds": round(seconds, 3),
         "steps_per_second": round(metadata["num_transitions"] / seconds, 1),
     }
+
+
+__all__ = ["POLICIES", "AtariCollectConfig", "collect_atari", "collect_atari_episodes"]

@@ -247,3 +247,14 @@ def collect_pointmaze(
         return write_pointmaze(arrays, metadata, env, out, fmt, overwrite=overwrite)
     finally:
         env.close()
+
+
+__all__ = [
+    "POLICY_NAME",
+    "PointMazeCollectConfig",
+    "collect_pointmaze",
+    "collect_pointmaze_stream",
+    "make_collect_env",
+    "split_episodes",
+    "write_pointmaze",
+]

@@ -521,3 +521,26 @@ def load_maze_dataset(source: str | os.PathLike, **kwargs: Any) -> PassiveDatase
         f"unknown maze dataset {text!r}: give a Minari id ({', '.join(D4RL_DATASETS)}) or an OGBench .npz file "
         f"({', '.join(OGBENCH_DATASETS)})"
     )
+
+
+__all__ = [
+    "D4RL_DATASETS",
+    "GOAL_RADII",
+    "KINDS",
+    "MIN_FREE_FRACTION",
+    "OGBENCH_DATASETS",
+    "OGBENCH_GIANT_MAP",
+    "OGBENCH_MAZES",
+    "OGBENCH_OBS_DIMS",
+    "OGBENCH_TASK_GOALS",
+    "REWARDS",
+    "MazeDatasetInfo",
+    "check_positions",
+    "d4rl_dataset_info",
+    "load_d4rl_maze",
+    "load_maze_dataset",
+    "load_ogbench_maze",
+    "ogbench_dataset_info",
+    "ogbench_grid",
+    "ogbench_task_goal",
+]

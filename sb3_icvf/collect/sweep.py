@@ -295,3 +295,17 @@ def collect_sweep(
     finally:
         env.close()
     return {"out": str(path), "format": fmt, **metadata}
+
+
+__all__ = [
+    "FORMATS",
+    "POLICIES",
+    "SweepCollectConfig",
+    "check_output",
+    "collect_sweep",
+    "collect_sweep_episodes",
+    "episodes_to_offline",
+    "make_policy",
+    "make_sweep_env",
+    "write_episodes",
+]

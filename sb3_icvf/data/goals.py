@@ -120,3 +120,6 @@ class GoalSampler:
             intent_rewards=intent_success - 1.0,
             intent_masks=1.0 - intent_success,
         )
+
+
+__all__ = ["GoalBatch", "GoalSampler"]

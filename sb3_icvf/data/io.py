@@ -506,3 +506,23 @@ def dumps_metadata(metadata: Mapping[str, Any]) -> str:
 def loads_metadata(text: str) -> dict[str, Any]:
     """Parse metadata written by :func:`dumps_metadata` (an empty string gives an empty dict)."""
     return dict(json.loads(text)) if text else {}
+
+
+__all__ = [
+    "MINARI_EXTRA_KEY",
+    "atomic_write",
+    "dumps_metadata",
+    "json_default",
+    "loads_metadata",
+    "minari_episodes",
+    "minari_errors",
+    "npz_keys",
+    "npz_memmap",
+    "open_minari",
+    "read_minari",
+    "read_minari_steps",
+    "read_npz",
+    "save_npz",
+    "write_json",
+    "write_minari_dataset",
+]

@@ -754,3 +754,6 @@ class OfflineDataset:
             raise ValueError(
                 f"action space mismatch: action {acts[t]} at transition {t} is outside the env's {act_space}"
             )
+
+
+__all__ = ["SUBSAMPLE_BY", "ActionSpace", "OfflineDataset", "rows_for_transitions"]

@@ -164,7 +164,11 @@ class PassiveDataset:
             raise ValueError(f"image_layout must be 'auto', 'chw', 'hwc' or None, got {image_layout!r}")
         is_float = obs.dtype in _FLOAT_DTYPES
         if not is_float and obs.dtype != np.uint8:
-            raise TypeError(f"observations must be uint8 or float16/32/64, got dtype {obs.dtype}")
+            raise TypeError(
+                f"observations must be float32 (float16/float64 are accepted too) or uint8 images, got dtype "
+                f"{obs.dtype} of shape {obs.shape}: cast state vectors with observations.astype(np.float32), "
+                "images (values 0..255) with observations.astype(np.uint8), before saving the dataset"
+            )
 
         layout: str | None = None
         if obs.dtype == np.uint8 and image_layout is not None and obs.ndim > 2:
@@ -597,3 +601,13 @@ class PassiveDataset:
             frame_stack=first.frame_stack,
             context=context,
         )
+
+
+__all__ = [
+    "IMAGE_LAYOUTS",
+    "PassiveDataset",
+    "detect_image_layout",
+    "episode_first_rows",
+    "npz_extra_keys",
+    "npz_extra_kwargs",
+]

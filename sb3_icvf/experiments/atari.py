@@ -87,7 +87,7 @@ ICVF_PRETRAIN: dict[str, Any] = {"goal_mode": "atari"}
 class ArmSpec:
     """One arm: the method it pre-trains (None: a randomly initialised network), its mode and its data."""
 
-    method: str | None = "icvf"  # sb3_icvf.baselines.METHODS, or None for no pre-training
+    method: str | None = "icvf"  # sb3_icvf.methods.METHODS, or None for no pre-training
     mode: str | None = None  # frozen / finetuned / regularised; None: downstream.mode
     #: "labelled" (the downstream transitions), "oracle" (the videos' play, labelled) or "rlv" (the labelled
     #: transitions plus the videos' frames with actions and rewards from RLV's models fitted on them)
@@ -497,7 +497,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
     """Pre-train (or resume, or reuse) ``method`` on the game's passive frames; ``steps=0`` saves the init."""
     import torch as th
 
-    from sb3_icvf.baselines import make_pretrainer
+    from sb3_icvf.methods import make_pretrainer
 
     th.set_num_threads(1)
     cfg = AtariConfig.from_dict(cfg_dict)
@@ -520,7 +520,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
 # ----------------------------------------------------------------------------------- downstream
 def arm_setting(cfg: DownstreamConfig, arm: str) -> dict[str, Any]:
     """The arm's mode, alpha and steps: its ``arm_settings`` over its spec and the section's defaults."""
-    from sb3_icvf.baselines import PAPER_ALPHA
+    from sb3_icvf.methods import PAPER_ALPHA
 
     spec, over = ARMS[arm], cfg.arm_settings.get(arm, {})
     method = spec.method
@@ -582,7 +582,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     import torch as th
 
     from sb3_icvf.algos import CQLQRDQN
-    from sb3_icvf.extractor import feature_statistics, icvf_policy_kwargs
+    from sb3_icvf.extractor import feature_statistics, pretrained_policy_kwargs
 
     th.set_num_threads(1)
     cfg = AtariConfig.from_dict(cfg_dict)
@@ -611,7 +611,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
         frames = np.random.default_rng(seed).choice(len(data), min(len(data), int(cfg.downstream.standardize_frames)),
                                                     replace=False)
         standardize = feature_statistics(ckpt, data.get(np.sort(frames))["observations"], env.observation_space)
-    policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen",
+    policy_kwargs = pretrained_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen",
                                        net_arch=[int(h) for h in cfg.downstream.net_arch],
                                        n_quantiles=int(cfg.downstream.n_quantiles), standardize=standardize)
     extra: dict[str, Any] = {}
@@ -695,7 +695,7 @@ def _learner_features(model_path: str, obs: np.ndarray, env: Any) -> np.ndarray:
 
 def action_probes(cfg: AtariConfig, results: list[dict[str, Any]]) -> dict[str, Any]:
     """The action probe per game: ICVF features, the random initialisation, and the none arm's trained encoder."""
-    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.methods import load_pretrainer
 
     probes: dict[str, Any] = {}
     per_arm: dict[str, list[float]] = {}

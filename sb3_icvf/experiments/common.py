@@ -41,7 +41,7 @@ class PretrainConfig:
     def __post_init__(self) -> None:
         if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
             raise ValueError(f"pretrain.seed must be an int or null, got {self.seed!r}")
-        from sb3_icvf.baselines import METHODS
+        from sb3_icvf.methods import METHODS
 
         if not isinstance(self.methods, dict):
             raise ValueError(f"pretrain.methods must map method names to settings, got {self.methods!r}")
@@ -62,7 +62,7 @@ class PretrainConfig:
         """Errors when a config loads, not mid-run: settings a method's config does not take, for every method
         an arm pre-trains with and every method the section names (a subset of arms may leave some unused).
         ``overrides(method)`` gives the full override dict the experiment passes (default: :meth:`method_settings`)."""
-        from sb3_icvf.baselines import method_class
+        from sb3_icvf.methods import method_class
 
         named = set(self.methods) | ({"icvf"} if self.icvf else set())
         for method in sorted(set(used) | named):

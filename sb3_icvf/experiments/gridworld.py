@@ -211,3 +211,6 @@ def run_gridworld(cfg: GridworldConfig, out_dir: str | Path | None = None) -> di
     if out_dir is not None:
         write_json(Path(out_dir) / "metrics.json", results)
     return results
+
+
+__all__ = ["GridworldConfig", "plot_values", "random_features", "run_gridworld", "train_variant"]

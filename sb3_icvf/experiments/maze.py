@@ -97,7 +97,7 @@ class ArmSpec:
     #: frame of the dataset with actions from RLV's inverse model fitted on the subsample)
     labelled: str = "subsample"
     description: str = ""
-    method: str = "icvf"  # the pretrainer (sb3_icvf.baselines.METHODS): icvf, vip, cpc, curl, apv
+    method: str = "icvf"  # the pretrainer (sb3_icvf.methods.METHODS): icvf, vip, cpc, curl, apv
 
 
 ARMS: dict[str, ArmSpec] = {
@@ -385,7 +385,7 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
     """Pre-train (or resume, or reuse) one arm's ICVF on dataset ``name``; returns the checkpoint path."""
     import torch as th
 
-    from sb3_icvf.baselines import make_pretrainer
+    from sb3_icvf.methods import make_pretrainer
 
     th.set_num_threads(1)
     cfg = MazeConfig.from_dict(cfg_dict)
@@ -408,7 +408,7 @@ def arm_setting(cfg: DownstreamConfig, arm: str, maze: str | None = None) -> dic
     """The arm's mode, placement, alpha and steps on ``maze``: its ``arm_settings`` over the maze's
     ``maze_steps`` over the section's defaults (a comparison method's alpha defaults to the paper's AntMaze
     value for it)."""
-    from sb3_icvf.baselines import PAPER_ALPHA
+    from sb3_icvf.methods import PAPER_ALPHA
 
     over = cfg.arm_settings.get(arm, {})
     method = ARMS[arm].method
@@ -496,8 +496,8 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
 
 def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[str, Any]:
     """The IQL policy's kwargs: the representation as V's first layers (or every net's, ``shared``)."""
-    from sb3_icvf.baselines import load_pretrainer
-    from sb3_icvf.extractor import icvf_policy_kwargs
+    from sb3_icvf.extractor import pretrained_policy_kwargs
+    from sb3_icvf.methods import load_pretrainer
 
     arch = [int(h) for h in cfg.downstream.net_arch]
     if ARMS[arm].representation is None:
@@ -507,7 +507,7 @@ def policy_kwargs_for(cfg: MazeConfig, name: str, arm: str, seed: int) -> dict[s
     depth = len(load_pretrainer(ckpt, device="cpu").config.hidden_dims)
     # phi(s) takes the place of V's first `depth` layers: V = head(phi(s)) keeps V's depth
     net_arch = {"pi": arch, "qf": arch, "vf": arch[depth:]} if setting["placement"] == "v_only" else arch
-    return icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", net_arch=net_arch,
+    return pretrained_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", net_arch=net_arch,
                               share_features_extractor=setting["placement"] == "shared")
 
 

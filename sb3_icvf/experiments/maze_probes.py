@@ -36,7 +36,7 @@ def _feature_fn(kind: str, ckpt: str | None, space: Any, seed: int = 12345) -> t
     """A differentiable torch map obs -> features, and the ICVF behind it (None for raw_state)."""
     import torch as th
 
-    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.methods import load_pretrainer
 
     if kind == "raw_state":
         return (lambda x: x), None

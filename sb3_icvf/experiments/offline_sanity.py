@@ -153,3 +153,6 @@ def run_sanity(cfg: SanityConfig, out: str | Path | None = None) -> dict[str, fl
         write_json(path / "config.json", dataclasses.asdict(cfg))
         write_json(path / "metrics.json", results)
     return results
+
+
+__all__ = ["Policy", "SanityConfig", "cartpole_controller", "collect", "pendulum_controller", "run_sanity"]

@@ -139,3 +139,13 @@ def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tup
     with th.no_grad():
         dim = module(th.zeros((1, *observation_space.shape))).shape[1]
     return module, int(dim)
+
+
+__all__ = [
+    "ENCODERS",
+    "RELEASE_PADDINGS",
+    "ImpalaEncoder",
+    "NatureReleaseEncoder",
+    "build_encoder",
+    "lecun_normal_",
+]

@@ -94,3 +94,6 @@ class EnsembleLinear(nn.Module):
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         return th.bmm(x, self.weight).add_(self.bias)
+
+
+__all__ = ["EnsembleLinear", "EnsembleMLP"]

@@ -163,3 +163,6 @@ def build_value_network(
     return MultilinearICVF(
         encoder, encoder_dim, hidden_dims, ensemble_size, final_activation, intent=variant == "multilinear"
     )
+
+
+__all__ = ["VARIANTS", "MonolithicICVF", "MultilinearICVF", "build_value_network"]

@@ -5,23 +5,32 @@ device=..., **hyperparams)`` with every key of the YAML section it does not cons
 ``ZooCQLQRDQN`` take our keys out of those hyperparameters before the learner sees them:
 
 - ``dataset``: npz path, local Minari id or ``recipe:NAME`` (see :mod:`sb3_icvf.zoo.datasets`);
-- ``checkpoint``: an ICVF checkpoint (``python -m sb3_icvf.zoo pretrain``) for ``ICVFFeaturesExtractor``;
+- ``checkpoint``: a pretrained checkpoint (``python -m sb3_icvf.zoo pretrain``) for ``PretrainedFeaturesExtractor``;
 - ``representation_mode``: ``frozen`` (default with a checkpoint), ``finetuned`` or ``regularised``
   (finetuned plus ``alpha`` times the ICVF loss on ``passive_dataset``, default: the dataset's own frames);
 - ``alpha``: the regulariser's weight (regularised only; default 10, the paper's XMagical value).
 
 The saved zip is a plain IQL / CQLQRDQN model (``IQL.load`` reads it) and holds no dataset, so ``enjoy``
 loads it without one.
+
+rl_zoo3's own algorithms (``sac``, ``ppo``, ``dqn``, ``td3``, ``a2c``, ``ddpg``, ``qrdqn``, ``tqc``, ``trpo``,
+``crossq``, ``ppo_lstm``) take ``checkpoint`` and ``representation_mode`` (``frozen``, the default, or
+``finetuned``) too, in the zoo's usual hyperparameter YAML (or ``-params``): :class:`ZooPretrainedMixin`. Their
+zips are plain SB3 models as well (``SAC.load`` reads them without the checkpoint file).
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from sb3_contrib import QRDQN, TQC, TRPO, CrossQ, RecurrentPPO
+from stable_baselines3 import A2C, DDPG, DQN, PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
@@ -37,6 +46,9 @@ from sb3_icvf.zoo.datasets import (
 
 OUR_KEYS: tuple[str, ...] = ("dataset", "passive_dataset", "checkpoint", "representation_mode", "alpha")
 REPRESENTATION_MODES: tuple[str, ...] = ("frozen", "finetuned", "regularised")
+# what rl_zoo3's own (online) algorithms read: the extractor, frozen or finetuned (no regulariser)
+ONLINE_KEYS: tuple[str, ...] = ("checkpoint", "representation_mode")
+ONLINE_MODES: tuple[str, ...] = ("frozen", "finetuned")
 DEFAULT_ALPHA = 10.0
 # keys of a YAML section that rl_zoo3's ExperimentManager consumes before the algorithm is built
 ZOO_KEYS: tuple[str, ...] = (
@@ -59,8 +71,8 @@ _FIXED: frozenset[str] = frozenset(
 )
 
 
-def algorithm_keys(cls: type) -> list[str]:
-    """Constructor parameters of ``cls`` a zoo config may set (following ``**kwargs`` up the MRO)."""
+def constructor_keys(cls: type) -> set[str]:
+    """Every named constructor parameter of ``cls`` (following ``**kwargs`` up the MRO, past the zoo classes)."""
     keys: set[str] = set()
     for klass in cls.__mro__:
         if "__init__" not in vars(klass) or klass.__module__.startswith(__name__):
@@ -69,7 +81,12 @@ def algorithm_keys(cls: type) -> list[str]:
         keys |= {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
         if not any(p.kind is p.VAR_KEYWORD for p in params):
             break
-    return sorted(keys - _FIXED - set(GIVEN_BY_ZOO) - set(OUR_KEYS))
+    return keys
+
+
+def algorithm_keys(cls: type) -> list[str]:
+    """Constructor parameters of ``cls`` a zoo config may set (following ``**kwargs`` up the MRO)."""
+    return sorted(constructor_keys(cls) - _FIXED - set(GIVEN_BY_ZOO) - set(OUR_KEYS))
 
 
 def check_section_keys(learner: type, hyperparams: Mapping[str, Any], where: str = "the zoo config") -> None:
@@ -146,13 +163,41 @@ def representation_settings(
             f"{where}: checkpoint {checkpoint} not found (relative paths are read from {Path.cwd()}); make one with "
             "`python -m sb3_icvf.zoo pretrain --env ENV_ID -conf zoo_configs/icvf.yml -f logs/`"
         )
-    from sb3_icvf.extractor import ICVFFeaturesExtractor, icvf_extractor_kwargs
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_extractor_kwargs
 
     extractor_kwargs = {**policy_kwargs.get("features_extractor_kwargs", {}), "checkpoint": str(path), "freeze": mode == "frozen"}
     if check_files:  # record the architecture now, so the saved model loads without the checkpoint
-        extractor_kwargs = {**extractor_kwargs, **icvf_extractor_kwargs(path, freeze=mode == "frozen", member=extractor_kwargs.get("member", 0))}
-    kwargs = {**policy_kwargs, "features_extractor_class": ICVFFeaturesExtractor, "features_extractor_kwargs": extractor_kwargs}
+        try:
+            recorded = pretrained_extractor_kwargs(path, freeze=mode == "frozen", member=extractor_kwargs.get("member", 0))
+        except ValueError as exc:  # not a checkpoint, an SB3 zip, a truncated file: one line naming the key
+            raise ZooConfigError(f"{where}: checkpoint: {exc}") from exc
+        extractor_kwargs = {**extractor_kwargs, **recorded}
+    kwargs = {**policy_kwargs, "features_extractor_class": PretrainedFeaturesExtractor, "features_extractor_kwargs": extractor_kwargs}
     return kwargs, weight if mode == "regularised" else 0.0
+
+
+def online_representation_settings(
+    checkpoint: Any, mode: Any, policy_kwargs: dict[str, Any], where: str = "the zoo config", *, check_files: bool = True
+) -> dict[str, Any]:
+    """policy_kwargs of an online algorithm with the checkpoint's extractor (frozen or finetuned)."""
+    if mode is not None and str(mode).lower().replace("regularized", "regularised") == "regularised":
+        raise ZooConfigError(
+            f"{where}: representation_mode: regularised (the pretraining loss as a regulariser) is the offline "
+            f"learners' (iql, cql_qrdqn); an online algorithm takes {list(ONLINE_MODES)}"
+        )
+    kwargs, _ = representation_settings(checkpoint, mode, None, None, policy_kwargs, where, check_files=check_files)
+    return kwargs
+
+
+@contextlib.contextmanager
+def space_errors(where: str) -> Iterator[None]:
+    """Turn an observation-space mismatch (checkpoint or dataset vs env) into a one-line ZooConfigError."""
+    try:
+        yield
+    except ValueError as exc:
+        if isinstance(exc, ZooConfigError) or "observation space" not in str(exc):
+            raise
+        raise ZooConfigError(f"{where}: {exc}") from exc
 
 
 def _iter_callbacks(callback: Any) -> Iterator[BaseCallback]:
@@ -242,10 +287,11 @@ class ZooOfflineMixin:
         passive = None
         if representation_alpha > 0:
             passive = data.passive() if passive_dataset is None else load_passive_dataset(passive_dataset, verbose=verbose)
-        super().__init__(  # type: ignore[call-arg]
-            policy, env, dataset=data, passive_dataset=passive, representation_alpha=representation_alpha,
-            policy_kwargs=policy_kwargs, **kwargs,
-        )
+        with space_errors(where):
+            super().__init__(  # type: ignore[call-arg]
+                policy, env, dataset=data, passive_dataset=passive, representation_alpha=representation_alpha,
+                policy_kwargs=policy_kwargs, **kwargs,
+            )
 
     @classmethod
     def _learner(cls) -> type:
@@ -294,17 +340,132 @@ class ZooCQLQRDQN(ZooOfflineMixin, CQLQRDQN):
 
 ZOO_ALGOS: dict[str, type] = {"iql": ZooIQL, "cql_qrdqn": ZooCQLQRDQN}
 
+
+class ZooPretrainedMixin:
+    """Reads ``checkpoint`` and ``representation_mode`` for one of rl_zoo3's own algorithms; mix in first."""
+
+    def __init__(
+        self,
+        policy: Any,
+        env: Any,
+        checkpoint: str | None = None,
+        representation_mode: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        _init_setup_model: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        base = self._base()
+        if not _init_setup_model:  # SB3's load(): everything comes from the zip
+            super().__init__(policy, env, policy_kwargs=policy_kwargs, _init_setup_model=False, **kwargs)  # type: ignore[call-arg]
+            return
+        where = f"zoo {base.__name__}"
+        offline = sorted(set(kwargs) & (set(OUR_KEYS) - set(ONLINE_KEYS)))
+        if offline:
+            raise ZooConfigError(
+                f"{where}: {offline} are keys of the offline learners (iql, cql_qrdqn); {base.__name__} learns from "
+                f"the env and takes {list(ONLINE_KEYS)}"
+            )
+        valid = constructor_keys(base) - {"self", "policy", "env", "_init_setup_model"}
+        unknown = sorted(set(kwargs) - valid)
+        if unknown:
+            raise ZooConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(valid)} and {list(ONLINE_KEYS)}")
+        if checkpoint is not None or representation_mode is not None:
+            policy_kwargs = online_representation_settings(checkpoint, representation_mode, dict(policy_kwargs or {}), where)
+        with space_errors(where):
+            super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)  # type: ignore[call-arg]
+
+    @classmethod
+    def _base(cls) -> type:
+        """The SB3 / sb3-contrib algorithm this zoo class builds."""
+        return next(k for k in cls.__mro__ if issubclass(k, BaseAlgorithm) and not issubclass(k, ZooPretrainedMixin))
+
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, **kwargs: Any) -> Any:
+        """SB3's ``load``; our keys among ``kwargs`` (rl_zoo3's ``-i`` passes the section) are dropped: the zip has them."""
+        for key in ONLINE_KEYS:
+            kwargs.pop(key, None)
+        return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)  # type: ignore[misc]
+
+
+class ZooA2C(ZooPretrainedMixin, A2C):
+    """:class:`~stable_baselines3.A2C` with the zoo's ``checkpoint:`` key (``--algo a2c``)."""
+
+
+class ZooDDPG(ZooPretrainedMixin, DDPG):
+    """:class:`~stable_baselines3.DDPG` with the zoo's ``checkpoint:`` key (``--algo ddpg``)."""
+
+
+class ZooDQN(ZooPretrainedMixin, DQN):
+    """:class:`~stable_baselines3.DQN` with the zoo's ``checkpoint:`` key (``--algo dqn``)."""
+
+
+class ZooPPO(ZooPretrainedMixin, PPO):
+    """:class:`~stable_baselines3.PPO` with the zoo's ``checkpoint:`` key (``--algo ppo``)."""
+
+
+class ZooSAC(ZooPretrainedMixin, SAC):
+    """:class:`~stable_baselines3.SAC` with the zoo's ``checkpoint:`` key (``--algo sac``)."""
+
+
+class ZooTD3(ZooPretrainedMixin, TD3):
+    """:class:`~stable_baselines3.TD3` with the zoo's ``checkpoint:`` key (``--algo td3``)."""
+
+
+class ZooCrossQ(ZooPretrainedMixin, CrossQ):
+    """:class:`~sb3_contrib.CrossQ` with the zoo's ``checkpoint:`` key (``--algo crossq``)."""
+
+
+class ZooQRDQN(ZooPretrainedMixin, QRDQN):
+    """:class:`~sb3_contrib.QRDQN` with the zoo's ``checkpoint:`` key (``--algo qrdqn``)."""
+
+
+class ZooTQC(ZooPretrainedMixin, TQC):
+    """:class:`~sb3_contrib.TQC` with the zoo's ``checkpoint:`` key (``--algo tqc``)."""
+
+
+class ZooTRPO(ZooPretrainedMixin, TRPO):
+    """:class:`~sb3_contrib.TRPO` with the zoo's ``checkpoint:`` key (``--algo trpo``)."""
+
+
+class ZooRecurrentPPO(ZooPretrainedMixin, RecurrentPPO):
+    """:class:`~sb3_contrib.RecurrentPPO` with the zoo's ``checkpoint:`` key (``--algo ppo_lstm``)."""
+
+
+# rl_zoo3's names of its algorithms whose policies take a features extractor (ARS's do not)
+ONLINE_ALGOS: dict[str, type] = {
+    "a2c": ZooA2C, "ddpg": ZooDDPG, "dqn": ZooDQN, "ppo": ZooPPO, "sac": ZooSAC, "td3": ZooTD3,
+    "crossq": ZooCrossQ, "qrdqn": ZooQRDQN, "tqc": ZooTQC, "trpo": ZooTRPO, "ppo_lstm": ZooRecurrentPPO,
+}
+
 __all__ = [
+    "ONLINE_ALGOS",
+    "ONLINE_KEYS",
+    "ONLINE_MODES",
     "OUR_KEYS",
     "REPRESENTATION_MODES",
     "ZOO_ALGOS",
     "GIVEN_BY_ZOO",
     "ZOO_KEYS",
+    "ZooA2C",
     "ZooCQLQRDQN",
+    "ZooCrossQ",
+    "ZooDDPG",
+    "ZooDQN",
     "ZooIQL",
     "ZooOfflineMixin",
+    "ZooPPO",
+    "ZooPretrainedMixin",
+    "ZooQRDQN",
+    "ZooRecurrentPPO",
+    "ZooSAC",
+    "ZooTD3",
+    "ZooTQC",
+    "ZooTRPO",
     "algorithm_keys",
     "check_section_keys",
+    "constructor_keys",
     "log_evaluation_episodes",
+    "online_representation_settings",
     "representation_settings",
+    "space_errors",
 ]

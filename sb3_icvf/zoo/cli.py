@@ -1,9 +1,11 @@
 """``python -m sb3_icvf.zoo COMMAND ...``: rl_zoo3's own scripts, with our algorithms and env ids registered.
 
 ``train``, ``enjoy``, ``plot_train``, ``all_plots`` and ``plot_from_file`` are rl_zoo3's scripts, run
-unchanged with their own flags after :func:`register` has put ``iql`` and ``cql_qrdqn`` into ``rl_zoo3.ALGOS``
-and imported ``envs`` (which registers the project's Gymnasium ids). ``train`` first checks our sections of
-the config (unknown keys, dataset entries) so a typo fails before rl_zoo3 creates a run folder.
+unchanged with their own flags after :func:`register` has put ``iql`` and ``cql_qrdqn`` into ``rl_zoo3.ALGOS``,
+replaced its own algorithms (``sac``, ``ppo``, ``dqn``, ``td3``, ...) by subclasses that also read a
+``checkpoint:`` key, and imported ``envs`` (which registers the project's Gymnasium ids). ``train`` first checks
+our sections of the config (unknown keys, dataset entries, a checkpoint) so a typo fails before rl_zoo3 creates a
+run folder. ``train`` and ``enjoy`` run torch on one CPU thread unless ``--num-threads`` is given.
 ``pretrain`` (ICVF, not an SB3 algorithm) and ``recipes`` (list the data recipes) are our own.
 """
 
@@ -34,6 +36,9 @@ USAGE = f"""usage: python -m sb3_icvf.zoo COMMAND [ARGS...]
 
 commands (rl_zoo3's scripts, with sb3-icvf's algorithms {{algos}} and env ids registered):
   {", ".join(ZOO_SCRIPTS)}
+  rl_zoo3's own algorithms (sac, ppo, dqn, td3, ...) take a checkpoint: key too (a pretrained features
+  extractor, representation_mode: frozen by default, or finetuned); train and enjoy use one CPU thread
+  unless --num-threads N is given (-1: torch's default)
 sb3-icvf's own:
   pretrain   ICVF pre-training from a zoo YAML (writes <folder>/icvf/<env>_<run>/icvf.pt)
   recipes    list the dataset recipes a config can name as recipe:NAME
@@ -60,7 +65,7 @@ def require_rl_zoo3(module: str = "rl_zoo3") -> ModuleType:
 def register() -> None:
     """Put our algorithms into ``rl_zoo3.ALGOS`` and register the project's env ids (idempotent)."""
     rl_zoo3 = require_rl_zoo3()
-    from sb3_icvf.zoo.algos import ZOO_ALGOS
+    from sb3_icvf.zoo.algos import ONLINE_ALGOS, ZOO_ALGOS
 
     try:
         import envs  # noqa: F401  (importing registers the SweepToTop and gridworld ids)
@@ -68,6 +73,9 @@ def register() -> None:
         warnings.warn(f"the project's env ids are not registered ({e}); pip install sb3-icvf[sweep]", stacklevel=2)
 
     rl_zoo3.ALGOS.update(ZOO_ALGOS)
+    for name, cls in ONLINE_ALGOS.items():  # only where rl_zoo3 still has the plain algorithm
+        if rl_zoo3.ALGOS.get(name) is cls._base():
+            rl_zoo3.ALGOS[name] = cls
 
 
 def default_conf(algo: str) -> str:
@@ -94,7 +102,7 @@ def prepare_train(args: list[str]) -> list[str]:
     """Check a ``train`` command line for our algorithms (config section, dataset) and add a default -conf."""
     from rl_zoo3.utils import StoreDict
 
-    from sb3_icvf.zoo.algos import ZOO_ALGOS, check_section_keys
+    from sb3_icvf.zoo.algos import ONLINE_ALGOS, ZOO_ALGOS, check_section_keys
     from sb3_icvf.zoo.pretrain import read_section
 
     p = argparse.ArgumentParser(add_help=False)
@@ -103,6 +111,8 @@ def prepare_train(args: list[str]) -> list[str]:
     p.add_argument("-conf", "--conf-file", default=None)
     p.add_argument("-params", "--hyperparams", nargs="+", action=StoreDict, default=None)
     known, _ = p.parse_known_args(args)
+    if known.algo in ONLINE_ALGOS:
+        check_online_section(known.algo, known.env, known.conf_file, known.hyperparams)
     if known.algo not in ZOO_ALGOS:
         return args
     if any(a in ("-optimize", "--optimize-hyperparameters") for a in args):
@@ -119,6 +129,26 @@ def prepare_train(args: list[str]) -> list[str]:
     return args
 
 
+def check_online_section(algo: str, env_id: str, conf: str | None, hyperparams: dict | None) -> None:
+    """Check an rl_zoo3 algorithm's ``checkpoint:`` / ``representation_mode:`` (``-conf`` or rl_zoo3's YAML, ``-params``)."""
+    # a section rl_zoo3 cannot find is left for rl_zoo3 to report
+    from sb3_icvf.zoo.algos import ONLINE_KEYS, _policy_kwargs, online_representation_settings
+    from sb3_icvf.zoo.pretrain import read_section
+
+    path = conf or str(Path(require_rl_zoo3().__file__).parent / "hyperparams" / f"{algo}.yml")
+    section: dict = {}
+    if path.endswith((".yml", ".yaml")) and Path(path).is_file():
+        with contextlib.suppress(ZooConfigError):
+            section = read_section(path, env_id)
+    section.update(hyperparams or {})
+    if not set(ONLINE_KEYS) & set(section):
+        return
+    online_representation_settings(
+        section.get("checkpoint"), section.get("representation_mode"), dict(_policy_kwargs(section.get("policy_kwargs"))),
+        f"{path} [{env_id}]",
+    )
+
+
 def _algo_of(args: list[str]) -> str | None:
     """The ``-a/--algo`` of a command line (rl_zoo3's scripts spell it either way)."""
     p = argparse.ArgumentParser(add_help=False)
@@ -127,8 +157,7 @@ def _algo_of(args: list[str]) -> str | None:
 
 
 def one_thread_default(args: list[str]) -> list[str]:
-    """``args`` with ``--num-threads 1`` unless given: the offline learners' small networks run fastest on one
-    CPU thread, and several threads on a busy machine can be many times slower (``-1``: torch's default)."""
+    """``args`` with ``--num-threads 1`` unless given (``-1``: torch's default, many times slower on a busy machine)."""
     if any(a == "--num-threads" or a.startswith("--num-threads=") for a in args):
         return args
     return [*args, "--num-threads", "1"]
@@ -157,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if command == "train":
         args = prepare_train(args)
-    if command in ("train", "enjoy") and _algo_of(args) in ZOO_ALGOS:
+    if command in ("train", "enjoy"):  # every algorithm: rl_zoo3's own default is torch's (one thread per core)
         args = one_thread_default(args)
     if command == "plot_train" and _algo_of(args) in ZOO_ALGOS:
         print(
@@ -172,4 +201,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-__all__ = ["EXTRA_HINT", "ZOO_SCRIPTS", "ZooExtraMissingError", "default_conf", "main", "one_thread_default", "prepare_train", "register", "require_rl_zoo3"]
+__all__ = [
+    "EXTRA_HINT",
+    "ZOO_SCRIPTS",
+    "ZooExtraMissingError",
+    "check_online_section",
+    "default_conf",
+    "main",
+    "one_thread_default",
+    "prepare_train",
+    "register",
+    "require_rl_zoo3",
+]

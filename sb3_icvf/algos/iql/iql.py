@@ -37,7 +37,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added to V's loss each step (0 = off;
         the paper used 100 for Antmaze, 10 for XMagical).
-    :param policy_kwargs: e.g. ``features_extractor_class=ICVFFeaturesExtractor``,
+    :param policy_kwargs: e.g. ``features_extractor_class=PretrainedFeaturesExtractor``,
         ``actor="gaussian"``, ``share_features_extractor=True``.
     """
 

@@ -236,3 +236,6 @@ class MultiInputPolicy(IQLPolicy):
 
 
 MlpPolicy = IQLPolicy
+
+
+__all__ = ["CnnPolicy", "ComponentRNG", "IQLPolicy", "MlpPolicy", "MultiInputPolicy"]
