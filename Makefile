@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml constraints.txt
 # the main job on its small embedded default: the embodiment swap's smoke config (table printed, plots written)
 demo: $(STAMP)
 	$(BIN)/python scripts/embodiment_swap.py --config zoo_configs/experiments/embodiment_swap_smoke.yml
-	@echo "make demo: at these smoke sizes the scores are noise (every arm scores about 0.03-0.07); the full runs' tables and plots are in docs/results/<name>/, e.g. docs/results/embodiment_swap_state/ (table.md, final_scores.png)"
+	@echo "make demo: smoke sizes (a few hundred steps per arm), so these scores are noise, not results; the full runs' tables and plots are in docs/results/<name>/, e.g. docs/results/embodiment_swap_state/ (table.md, final_scores.png)"
 
 gridworld: $(STAMP)
 	$(BIN)/python scripts/gridworld_icvf.py --out results/gridworld

@@ -191,14 +191,18 @@ def test_discounted_returns_restart_at_episode_ends() -> None:
     np.testing.assert_allclose(es.discounted_returns(data, 0.5), [0.5, 1.0, 1.25, 0.5, 1.0])
 
 
-def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path) -> None:
-    """The GPU-sized Pixels config, shrunk to a few steps: frames, IMPALA ICVF, CNN IQL and the report run."""
+@pytest.mark.parametrize("algo", ["iql", "cqlsac"])
+def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path, algo: str) -> None:
+    """The GPU-sized Pixels config, shrunk to a few steps: frames, IMPALA ICVF, a CNN IQL (or CQLSAC: the
+    paper's XMagical learner, one CNN shared by critic and actor) and the report run."""
     values = yaml.safe_load((SMOKE.parent / "embodiment_swap_pixels.yml").read_text())
     values.update(cache_dir=str(tmp_path / "cache"), seeds=[0], arms=["none", "icvf_cross"], workers=1)
     values["data"].update(frames=300)
     values["pretrain"].update(steps=3, icvf={"augmentation": {"pad": 4}, "batch_size": 8})
     values["downstream"].update(transitions=100, steps=4, eval_interval=2, eval_episodes=1,
                                 net_arch=[16], iql={"batch_size": 8})
+    if algo == "cqlsac":
+        values["downstream"].update(algo="cqlsac", cqlsac={"batch_size": 8, "cql_n_actions": 2})
     cfg = es.SwapConfig.from_dict(values)
     out = tmp_path / "out"
     es.run_embodiment_swap(cfg, out, log=lambda _: None)
@@ -206,6 +210,19 @@ def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path) -> None:
     assert summary["gripper/icvf_cross/n_seeds"] == 1 and summary["gripper/none/n_seeds"] == 1
     data = es.load_embodiment(tmp_path / "cache", cfg.data, "Gripper")[1]
     assert data.observations.dtype == np.uint8  # frames stored once, as uint8
+    if algo == "cqlsac":
+        from stable_baselines3.common.torch_layers import NatureCNN
+
+        from sb3_icvf.algos import CQLSAC
+        from sb3_icvf.experiments.common import final_model_path
+        from sb3_icvf.extractor import PretrainedFeaturesExtractor
+        from sb3_icvf.nets.encoders import ImpalaEncoder
+
+        for arm, kind in (("none", NatureCNN), ("icvf_cross", PretrainedFeaturesExtractor)):
+            model = CQLSAC.load(final_model_path(es.unit_partial(cfg, arm, 0)), device="cpu")
+            assert isinstance(model.critic.features_extractor, kind)
+            assert model.actor.features_extractor is model.critic.features_extractor and model.actor.detach_features
+        assert isinstance(model.critic.features_extractor.encoder, ImpalaEncoder)  # phi's IMPALA, from pre-training
 
 
 def test_script_overrides_and_missing_config(tmp_path: Path) -> None:
@@ -278,9 +295,11 @@ def test_comparison_methods_run_as_arms(tmp_path: Path) -> None:
     assert "vip_cross_return_r2" in json.loads((out / "probes.json").read_text())
 
 
-def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Path) -> None:
+def test_rlv_arm_relabels_the_passive_frames_and_pretrains_nothing(tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     """RLV is an arm like the others: no pre-training, the passive frames join the labelled data with the
     inverse model's actions; a stopped run's report is rebuilt from the units that finished."""
+    _quick_rlv(monkeypatch)
     values = yaml.safe_load(SMOKE.read_text())
     values.update(cache_dir=str(tmp_path / "cache"), seeds=[0, 1], arms=["none", "rlv_cross"], workers=1)
     values["downstream"].update(transitions=200, steps=4, eval_interval=2, eval_episodes=1, arm_settings={})
@@ -350,3 +369,206 @@ def test_raw_state_setting_is_checked_and_keeps_old_keys(tmp_path: Path) -> None
     values["data"]["obs"] = "Pixels"
     with pytest.raises(ValueError, match="needs State observations"):  # at load, before any stage runs
         es.SwapConfig.from_dict(values)
+
+
+# ------------------------------------------------------------------------------------------ CQLSAC downstream
+CQLSAC_SMOKE = SMOKE.parent / "embodiment_swap_cqlsac_smoke.yml"
+
+
+def _quick_rlv(monkeypatch: pytest.MonkeyPatch, steps: int = 20) -> None:
+    """RLV's inverse and reward models fitted in ``steps`` steps (5000 by default, a minute on a CPU core)."""
+    import sb3_icvf.rlv as rlv
+
+    real = rlv.rlv_dataset
+
+    def quick(*args: object, inverse_kwargs: dict, reward_kwargs: dict, **kwargs: object) -> object:
+        return real(*args, inverse_kwargs={**inverse_kwargs, "steps": steps},
+                    reward_kwargs={**reward_kwargs, "steps": steps}, **kwargs)
+
+    monkeypatch.setattr(rlv, "rlv_dataset", quick)
+
+
+def _cqlsac_values(tmp_path: Path, *more: str) -> dict:
+    """The State smoke config with ``downstream.algo=cqlsac``, shrunk to a few steps (plus ``more`` overrides)."""
+    from sb3_icvf.experiments.common import apply_overrides
+
+    values = yaml.safe_load(SMOKE.read_text())
+    values.update(cache_dir=str(tmp_path / "cache"), seeds=[0], probe_episodes=5,
+                  arms=["none", "icvf_cross", "icvf_cross_frozen", "icvf_cross_ft", "oracle", "bc_expert", "rlv_cross"])
+    values["data"].update(frames=1000)
+    values["pretrain"].update(steps=20)
+    values["downstream"].update(transitions=200, steps=40, eval_interval=20, eval_episodes=1,
+                                cqlsac={"batch_size": 32, "cql_n_actions": 2},
+                                arm_settings={"icvf_cross_frozen": {"mode": "frozen"},
+                                              "icvf_cross_ft": {"mode": "finetuned"}})
+    return apply_overrides(values, ["downstream.algo=cqlsac", *more])
+
+
+def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """downstream.algo cqlsac end to end: CQLSAC units (bc: IQL's actor), one encoder from phi in critic and
+    actor that the actor's loss leaves alone, a second run that reuses every unit, a stopped unit that resumes."""
+    import torch as th
+
+    from sb3_icvf.algos import CQLSAC, IQL
+    from sb3_icvf.experiments.common import final_model_path
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+    _quick_rlv(monkeypatch)
+    cfg = es.SwapConfig.from_dict(_cqlsac_values(tmp_path))
+    out = tmp_path / "out"
+    result = es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    summary = json.loads((out / "summary.json").read_text())
+    for arm in cfg.arms:
+        assert summary[f"gripper/{arm}/n_seeds"] == 1 and 0.0 <= summary[f"gripper/{arm}/mean"] <= 1.0
+    runs = {p.stem: json.loads(p.read_text()) for p in (out / "runs").glob("*.json")}
+    assert {r["algo"] for n, r in runs.items() if n != "bc_expert-s0"} == {"cqlsac"}
+    assert runs["bc_expert-s0"]["algo"] == "iql"  # behaviour cloning stays IQL's temperature-0 actor
+    assert runs["rlv_cross-s0"]["relabelled"] > 0 and [r["step"] for r in runs["none-s0"]["rows"]] == [20, 40]
+    assert "| icvf_cross | " in result["table"] and "CQLSAC; regularised, shared" in result["table"]
+    assert "CQLSAC; frozen, shared" in result["table"] and "CQLSAC; finetuned, shared" in result["table"]
+    for arm in cfg.arms:  # each finished model is kept, in its algorithm's folder
+        algo = "iql" if arm == "bc_expert" else "cqlsac"
+        assert es.unit_partial(cfg, arm, 0).parent.name == algo
+        assert final_model_path(es.unit_partial(cfg, arm, 0)).is_file()
+    kept = CQLSAC.load(final_model_path(es.unit_partial(cfg, "icvf_cross", 0)), device="cpu")
+    assert kept.actor.features_extractor is kept.critic.features_extractor and kept.actor.detach_features
+    assert isinstance(IQL.load(final_model_path(es.unit_partial(cfg, "bc_expert", 0)), device="cpu"), IQL)
+    # a fresh unit: the one encoder is phi of the arm's checkpoint, in the critic and the actor (not the target)
+    env = es.make_env(cfg.data)
+    data = es.labelled_data(cfg, "icvf_cross", 0)
+    model = es.build_unit(cfg, "icvf_cross", 0, env, data)
+    encoder = model.critic.features_extractor
+    assert isinstance(model, CQLSAC) and isinstance(encoder, PretrainedFeaturesExtractor)
+    assert model.actor.features_extractor is encoder and model.critic_target.features_extractor is not encoder
+    assert model.regularizer is not None  # regularised: the ICVF loss goes through the same encoder
+    phi = PretrainedFeaturesExtractor(model.observation_space, es.pretrain_path(cfg, "icvf_cross", 0), freeze=False)
+    assert all(th.equal(v, phi.state_dict()[k]) for k, v in encoder.state_dict().items())
+    batch = model.replay_buffer.sample(32)
+    mean, log_std, _ = model.actor.get_action_dist_params(batch.observations)
+    actions, log_prob = model.actor.action_dist.log_prob_from_params(mean, log_std)
+    model.actor_loss(batch.observations, actions, log_prob.reshape(-1, 1), th.tensor([0.1])).backward()
+    assert all(p.grad is None or not p.grad.any() for p in encoder.parameters())
+    assert any(p.grad is not None and p.grad.any() for p in model.actor.mu.parameters())
+    before = {k: v.clone() for k, v in encoder.state_dict().items()}
+    model.learn(2)  # the critic's loss (and the regulariser) train it
+    assert any(not th.equal(v, encoder.state_dict()[k]) for k, v in before.items())
+    frozen = es.build_unit(cfg, "icvf_cross_frozen", 0, env, data)
+    assert frozen.actor.features_extractor is frozen.critic.features_extractor
+    assert not any(p.requires_grad for p in frozen.critic.features_extractor.parameters())
+    env.close()
+    # a second run recomputes nothing
+    stamps = {p: p.stat().st_mtime_ns for p in [*(out / "runs").glob("*.json"), *(tmp_path / "cache").rglob("*.zip")]}
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+    # a stopped CQLSAC unit (regularised: its passive data re-attached) resumes from its last evaluation
+    calls: list[int] = []
+    real = es.evaluate
+
+    def stop_after_first(model: object, c: es.SwapConfig) -> tuple[float, float]:
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(model, c)
+
+    final_model_path(es.unit_partial(cfg, "icvf_cross", 0)).unlink()
+    monkeypatch.setattr(es, "evaluate", stop_after_first)
+    with pytest.raises(KeyboardInterrupt):
+        es.downstream_one(cfg.to_dict(), str(tmp_path / "again"), "icvf_cross", 0)
+    assert es.unit_partial(cfg, "icvf_cross", 0).is_file()
+    monkeypatch.setattr(es, "evaluate", real)
+    resumed = es.downstream_one(cfg.to_dict(), str(tmp_path / "again"), "icvf_cross", 0)
+    assert [r["step"] for r in resumed["rows"]] == [20, 40] and resumed["algo"] == "cqlsac"
+    assert not es.unit_partial(cfg, "icvf_cross", 0).exists()
+    # the trained-unit probe reads IQL's V and advantage weights: a CQLSAC unit is refused, by name
+    with pytest.raises(ValueError, match="'icvf_cross' is a cqlsac unit"):
+        es.trained_unit_probe(cfg, "icvf_cross", 0)
+    from scripts import trained_unit_probe
+
+    conf = tmp_path / "cqlsac.yml"
+    conf.write_text(yaml.safe_dump(cfg.to_dict()))
+    with pytest.raises(SystemExit):
+        trained_unit_probe.main(["--config", str(conf), "--arms", "none"])
+
+
+@pytest.mark.parametrize(
+    ("more", "message"),
+    [
+        (["downstream.algo=sac"], "unknown downstream.algo 'sac'; valid: iql, cqlsac"),
+        (["downstream.placement=v_only"], "downstream.placement is 'v_only'.*valid placements for cqlsac: shared"),
+        (["downstream.arm_settings.icvf_cross.placement=v_only"],
+         "placement of arm icvf_cross is 'v_only'.*valid placements for cqlsac: shared"),
+        (["downstream.cqlsac={cql_alpah: 1}"], r"unknown downstream.cqlsac keys \['cql_alpah'\].*cql_alpha"),
+        (["downstream.cqlsac={policy_kwargs: {}}"], "sets \\['policy_kwargs'\\], which the experiment sets itself"),
+        (["downstream.cqlsac={representation_alpha: 1}"], "which the experiment sets itself"),
+        (["downstream.cqlsac={dataset: null}"], "which the experiment sets itself"),
+        (["downstream.cqlsac={cql_alpha: -1}"], "downstream.cqlsac .*cql_alpha must be >= 0"),
+        (["downstream.cqlsac={with_lagrange: true}"], "with_lagrange=True needs cql_target_action_gap"),
+        (["downstream.cqlsac=[1]"], "must be mappings"),
+        (["downstream.net_arch={pi: [8], vf: [8]}"], "net_arch for cqlsac needs keys pi and qf"),
+        (["downstream.net_arch={pi: [8], qf: [8]}"], r"IQL units \(arms \['bc_expert'\]\) needs keys pi, qf and vf"),
+    ],
+)
+def test_bad_cqlsac_config_is_an_error_at_load(tmp_path: Path, more: list[str], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        es.SwapConfig.from_dict(_cqlsac_values(tmp_path, *more))
+
+
+def test_cqlsac_config_check_leaves_torch_rng_alone(tmp_path: Path) -> None:
+    import torch as th
+
+    th.manual_seed(3)
+    expected = th.rand(4)
+    th.manual_seed(3)
+    cfg = es.SwapConfig.from_dict(_cqlsac_values(tmp_path))  # builds a stand-in CQLSAC to check its keywords
+    assert th.equal(th.rand(4), expected) and cfg.downstream.algo == "cqlsac"
+
+
+@pytest.mark.parametrize(
+    ("size", "pretrain", "arms", "message"),
+    [
+        (32, {"preset": "image"}, ["none", "icvf_cross"], r"downstream Nature CNN of arms \['none'\] does not fit 32x32"),
+        (32, {"preset": "image", "icvf": {"encoder": "nature"}}, ["icvf_cross"],
+         "pre-training encoder 'nature' of method 'icvf' does not fit 32x32"),
+        (16, {"preset": "image", "methods": {"vip": {"encoder": "nature_release"}}}, ["vip_cross"],
+         "encoder 'nature_release' of method 'vip' does not fit 16x16 frames.*at least 36x36"),
+    ],
+)
+def test_an_encoder_too_big_for_the_frames_is_an_error_at_load(size: int, pretrain: dict, arms: list[str],
+                                                                message: str) -> None:
+    values = {"arms": arms, "data": {"obs": "Pixels", "render_size": size}, "pretrain": pretrain}
+    with pytest.raises(ValueError, match=message):
+        es.SwapConfig.from_dict(values)
+    values["data"]["render_size"] = 64  # the same settings fit larger frames
+    es.SwapConfig.from_dict(values)
+    es.SwapConfig.from_dict({"arms": ["icvf_cross"], "data": {"obs": "Pixels", "render_size": 32},
+                             "pretrain": {"preset": "image"}})  # IMPALA takes 32x32 frames
+
+
+def test_the_algo_option_keeps_iql_keys(tmp_path: Path) -> None:
+    """``downstream.algo`` (default iql) and ``downstream.cqlsac`` leave every IQL unit's key as it was; a bc
+    unit (IQL's actor under either algo) keeps its key under cqlsac; the CQLSAC units get keys of their own."""
+    values = yaml.safe_load(SMOKE.read_text())
+    implicit = es.SwapConfig.from_dict(values)
+    explicit = es.SwapConfig.from_dict({**values, "downstream": {**values["downstream"], "algo": "iql"}})
+    unused = es.SwapConfig.from_dict({**values, "downstream": {**values["downstream"], "algo": "iql",
+                                                                "cqlsac": {"cql_alpha": 1.0}}})
+    cql = es.SwapConfig.from_dict({**values, "downstream": {**values["downstream"], "algo": "cqlsac"}})
+    for arm in implicit.arms:
+        for seed in implicit.seeds:
+            key = es.unit_key(implicit, arm, seed)
+            assert es.unit_key(explicit, arm, seed) == key == es.unit_key(unused, arm, seed), arm
+            assert (es.unit_key(cql, arm, seed) == key) == (arm == "bc_expert"), arm
+    assert es.unit_partial(implicit, "none", 0) == Path(implicit.cache_dir) / "iql" / (
+        f"none-s0-{es.unit_key(implicit, 'none', 0)}.zip")
+    assert es.unit_partial(cql, "none", 0).parent.name == "cqlsac"
+    # CQLSAC's heads have no V: a vf entry in net_arch (for the bc arm's IQL) does not change their keys
+    no_vf = es.SwapConfig.from_dict({**values, "arms": ["none"], "downstream": {
+        **values["downstream"], "algo": "cqlsac", "net_arch": {"pi": [64, 64], "qf": [64, 64]}}})
+    assert es.unit_key(no_vf, "none", 0) == es.unit_key(cql, "none", 0)
+
+
+def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
+    smoke, cql = es.SwapConfig.from_yaml(SMOKE), es.SwapConfig.from_yaml(CQLSAC_SMOKE)
+    assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"
+    assert (cql.arms, cql.seeds, cql.data, cql.pretrain) == (smoke.arms, smoke.seeds, smoke.data, smoke.pretrain)
+    assert es.pretrain_path(cql, "icvf_cross", 0) == es.pretrain_path(smoke, "icvf_cross", 0)  # one pre-training

@@ -173,7 +173,7 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
     :param backup_entropy: subtract the entropy bonus in the TD target (CORL's default: no).
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added to the critic's loss each step (0 = off).
-    :param policy_kwargs: e.g. ``features_extractor_class=ICVFFeaturesExtractor``,
+    :param policy_kwargs: e.g. ``features_extractor_class=PretrainedFeaturesExtractor``,
         ``share_features_extractor=True`` (critic-trained encoder, actor detached), ``net_arch``.
     """
 

@@ -9,13 +9,21 @@ where it stopped:
    them from an expert and the rest from a suboptimal (noisy) version of it, in one shared State layout;
 2. **pretrain**: one ICVF per pre-training arm and seed on its passive frames (actions and rewards
    dropped); ``fit`` checkpoints, so a stopped pre-training continues;
-3. **downstream**: per seed and arm, IQL (or behaviour cloning) on the arm's labelled Gripper data,
-   with the representation plugged in by the arm's mode, evaluated every ``eval_interval`` gradient
-   steps on ``eval_episodes`` TestLayout episodes whose seeds no dataset uses;
+3. **downstream**: per seed and arm, the offline learner ``downstream.algo`` (IQL, or CQLSAC: the paper's
+   XMagical learner) or behaviour cloning on the arm's labelled Gripper data, with the representation plugged
+   in by the arm's mode, evaluated every ``eval_interval`` gradient steps on ``eval_episodes`` TestLayout
+   episodes whose seeds no dataset uses;
 4. **report**: metrics CSV, markdown table, learning curves, V(s, z, z) along an expert episode,
    linear probes of the Gripper's returns, and ``summary.json`` (``{task}/{arm}/mean|std|n_seeds``).
 
 Arms are registry entries (:data:`ARMS`, :func:`register_arm`), so further methods join by name.
+
+``downstream.algo: cqlsac`` trains :class:`~sb3_icvf.algos.CQLSAC` (keywords in ``downstream.cqlsac``) in
+place of IQL, with one encoder shared by critic and actor, the actor reading it detached (so only the critic's
+loss, and the regulariser, move it), initialised from phi in the representation arms: ``placement: shared`` is
+the only placement it has (CQLSAC has no V for ``v_only``). Under it the ``rlv`` arms train CQLSAC on the
+labelled plus relabelled data; the ``bc`` arms stay IQL's actor at temperature 0 (behaviour cloning does not
+depend on the RL learner), so they are the same reference under either algo and keep their keys.
 """
 
 from __future__ import annotations
@@ -67,6 +75,11 @@ PLACEMENTS = ("v_only", "shared")
 #: what ``downstream.arm_settings`` may set per arm; ``raw_state: true`` gives the heads [s, phi(s)] (State only)
 ARM_SETTING_KEYS = ("mode", "placement", "alpha", "steps", "raw_state")
 LEARNERS = ("iql", "bc", "rlv")
+#: the offline learners ``downstream.algo`` names, each with the placements of phi it supports (CQLSAC has no V)
+ALGOS: dict[str, tuple[str, ...]] = {"iql": PLACEMENTS, "cqlsac": ("shared",)}
+#: CQLSAC keywords the experiment sets itself, so ``downstream.cqlsac`` may not
+CQLSAC_SET_BY_EXPERIMENT = ("policy", "env", "dataset", "passive_dataset", "representation_alpha", "policy_kwargs",
+                            "seed", "device", "_init_setup_model")
 #: Episode seeds of collected data: embodiment k, policy j start at DATA_SEED + 100_000 * (2 k + j).
 DATA_SEED_STRIDE = 100_000
 
@@ -191,10 +204,15 @@ class DownstreamConfig:
     iql: dict = field(default_factory=dict)  # IQL keyword arguments (expectile, temperature, ...)
     #: per-arm overrides of mode / placement / alpha / steps, e.g. {icvf_cross: {mode: frozen}}
     arm_settings: dict = field(default_factory=dict)
+    #: the offline learner of the iql and rlv arms: "iql" or "cqlsac" (the bc arms are IQL's actor either way)
+    algo: str = "iql"
+    cqlsac: dict = field(default_factory=dict)  # CQLSAC keyword arguments (cql_alpha, ...) with algo cqlsac
 
     def __post_init__(self) -> None:
         _choice(self.mode, MODES, "mode")
+        _choice(self.algo, list(ALGOS), "downstream.algo")
         _choice(self.placement, PLACEMENTS, "placement")
+        _check_placement(self.algo, self.placement, "downstream.placement")
         for arm, over in self.arm_settings.items():
             bad = sorted(set(over) - set(ARM_SETTING_KEYS))
             if bad:
@@ -205,8 +223,58 @@ class DownstreamConfig:
                 _choice(over["mode"], MODES, f"mode of {arm}")
             if "placement" in over:
                 _choice(over["placement"], PLACEMENTS, f"placement of {arm}")
+                _check_placement(self.algo, over["placement"], f"the placement of arm {arm}")
         if self.eval_interval <= 0 or self.steps <= 0:
             raise ValueError("steps and eval_interval must be positive")
+        if not isinstance(self.iql, dict) or not isinstance(self.cqlsac, dict):
+            raise ValueError("downstream.iql and downstream.cqlsac must be mappings of keyword arguments")
+        if self.algo == "cqlsac" or self.cqlsac:  # (with algo iql the section is unused, and out of the keys)
+            _check_cqlsac(self)
+
+
+def _check_placement(algo: str, placement: str, what: str) -> None:
+    """A ValueError when ``algo`` has no such placement of phi, naming the ones it has."""
+    if placement not in ALGOS[algo]:
+        raise ValueError(f"{what} is {placement!r}, which downstream.algo {algo!r} does not support (CQLSAC has no "
+                         f"V to hold phi alone); valid placements for {algo}: {', '.join(ALGOS[algo])}")
+
+
+def _check_cqlsac(cfg: DownstreamConfig) -> None:
+    """Errors at config load, not mid-run: CQLSAC keywords it does not take, those the experiment sets, bad
+    values (a CQLSAC built on a stand-in env, the global RNG untouched) and a net_arch dict without pi or qf."""
+    import inspect
+
+    from sb3_icvf.algos import CQLSAC
+
+    taken = sorted(set(cfg.cqlsac) & set(CQLSAC_SET_BY_EXPERIMENT))
+    if taken:
+        raise ValueError(f"downstream.cqlsac sets {taken}, which the experiment sets itself")
+    valid = [n for n in inspect.signature(CQLSAC.__init__).parameters if n not in ("self", *CQLSAC_SET_BY_EXPERIMENT)]
+    unknown = sorted(set(cfg.cqlsac) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown downstream.cqlsac keys {unknown}: CQLSAC does not take them; valid: {valid}")
+    if cfg.algo == "cqlsac" and isinstance(cfg.net_arch, dict) and not {"pi", "qf"} <= set(cfg.net_arch):
+        raise ValueError(f"downstream.net_arch for cqlsac needs keys pi and qf (actor, critics), got {sorted(cfg.net_arch)}")
+    _stand_in_cqlsac(cfg.cqlsac)
+
+
+def _stand_in_cqlsac(kwargs: dict[str, Any]) -> None:
+    """Build a tiny CQLSAC with ``kwargs`` on a stand-in Box env (never stepped): its own checks of their values
+    then fail here, as a ValueError naming the section, with torch's global RNG as it was."""
+    import gymnasium as gym
+    import torch as th
+
+    from sb3_icvf.algos import CQLSAC
+
+    class _BoxEnv(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    with th.random.fork_rng(devices=[]):
+        try:
+            CQLSAC("MlpPolicy", _BoxEnv(), policy_kwargs={"net_arch": [2]}, device="cpu", **kwargs)
+        except (TypeError, ValueError, AssertionError) as err:
+            raise ValueError(f"downstream.cqlsac {kwargs}: {err}") from None
 
 
 @dataclass
@@ -232,6 +300,42 @@ class SwapConfig:
         raw = sorted(a for a, over in self.downstream.arm_settings.items() if over.get("raw_state"))
         if raw and self.data.obs != "State":  # at load time, not after collection and pre-training
             raise ValueError(f"raw_state of {raw} needs State observations ([s, phi(s)]); data.obs is {self.data.obs!r}")
+        iql = sorted(a for a in self.arms if unit_algo(self.downstream, a) == "iql")
+        arch = self.downstream.net_arch
+        if iql and isinstance(arch, dict) and set(arch) != {"pi", "qf", "vf"}:
+            raise ValueError(f"downstream.net_arch of the IQL units (arms {iql}) needs keys pi, qf and vf, "
+                             f"got {sorted(arch)}")
+        if self.data.obs == "Pixels":
+            self._check_frame_size()
+
+    def _check_frame_size(self) -> None:
+        """Each encoder the arms use (each pre-training method's, and the downstream Nature CNN of the arms
+        without a representation) built on a zero frame of ``data.render_size``: a frame too small for one is
+        an error at load, not after collection. Torch's global RNG is left as it was."""
+        import gymnasium as gym
+        import torch as th
+        from stable_baselines3.common.torch_layers import NatureCNN
+
+        from sb3_icvf.baselines import method_class
+        from sb3_icvf.nets.encoders import build_encoder
+
+        size = int(self.data.render_size)
+        space = gym.spaces.Box(0, 255, (3, size, size), np.uint8)
+        encoders: dict[str, Callable[[], Any]] = {}
+        for method in sorted({ARMS[a].method for a in self.arms if pretrains(a)}):
+            conf = method_class(method).resolve_config(self.pretrain.method_settings(method), preset=self.pretrain.preset)
+            encoders[f"pre-training encoder {conf.encoder!r} of method {method!r}"] = (
+                lambda c=conf: build_encoder(c.encoder, space, **c.encoder_kwargs))
+        scratch = sorted(a for a in self.arms if not pretrains(a))
+        if scratch:
+            encoders[f"the downstream Nature CNN of arms {scratch}"] = lambda: NatureCNN(space)
+        for what, build in encoders.items():
+            with th.random.fork_rng(devices=[]):
+                try:
+                    build()
+                except (RuntimeError, ValueError) as err:
+                    raise ValueError(f"data.render_size {size}: {what} does not fit {size}x{size} frames ({err}); "
+                                     "use larger frames or another encoder") from None
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SwapConfig:
@@ -424,12 +528,30 @@ def unit_path(out: Path, arm: str, seed: int) -> Path:
     return out / "runs" / f"{arm}-s{seed}.json"
 
 
+def unit_algo(cfg: DownstreamConfig, arm: str) -> str:
+    """The algorithm that trains ``arm``'s unit: ``downstream.algo``, except behaviour cloning (IQL's actor)."""
+    return "iql" if ARMS[arm].learner == "bc" else cfg.algo
+
+
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
+    """The unit's cache key: its settings (only its own algorithm's keywords), data, checkpoint, arm and seed."""
     ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
+    downstream = meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm))
+    # an IQL unit (a bc arm's too) reads neither algo nor cqlsac, a CQLSAC unit not iql: a key holds what is read,
+    # so IQL keys stay as before algo existed, and a bc arm's is the same under either algo
+    for unread in (("algo", "cqlsac") if unit_algo(cfg.downstream, arm) == "iql" else ("iql",)):
+        downstream.pop(unread, None)
+    if unit_algo(cfg.downstream, arm) == "cqlsac" and isinstance(downstream.get("net_arch"), dict):
+        downstream["net_arch"] = {k: v for k, v in downstream["net_arch"].items() if k != "vf"}  # SAC has no V
     return cache_key("downstream", CACHE_VERSION["downstream"], {
-        "downstream": meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm)),
+        "downstream": downstream,
         "data": meaningful(cfg.data), "ckpt": ckpt, "arm": meaningful(ARMS[arm]), "seed": seed,
     })
+
+
+def unit_partial(cfg: SwapConfig, arm: str, seed: int) -> Path:
+    """Where the unit's model is saved while it trains (its finished one: ``final_model_path`` of this)."""
+    return Path(cfg.cache_dir) / unit_algo(cfg.downstream, arm) / f"{arm}-s{seed}-{unit_key(cfg, arm, seed)}.zip"
 
 
 def passive_frames(cfg: SwapConfig, bodies: Sequence[str]) -> Any:
@@ -440,12 +562,47 @@ def passive_frames(cfg: SwapConfig, bodies: Sequence[str]) -> Any:
     return passives[0] if len(passives) == 1 else PassiveDataset.concatenate(passives, names=list(bodies))
 
 
+def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[str, Any], dict[str, Any]]:
+    """The unit's algorithm class, policy name, constructor keywords (policy_kwargs and the algorithm's own) and
+    regulariser keywords (``passive_dataset``, ``representation_alpha``; empty unless mode is regularised)."""
+    from sb3_icvf.algos import CQLSAC, IQL
+    from sb3_icvf.extractor import pretrained_policy_kwargs
+
+    spec, dcfg = ARMS[arm], cfg.downstream
+    algo = unit_algo(dcfg, arm)
+    setting = arm_setting(dcfg, arm)
+    net_arch = dict(dcfg.net_arch) if isinstance(dcfg.net_arch, dict) else list(dcfg.net_arch)
+    if algo == "cqlsac" and isinstance(net_arch, dict):  # SAC's heads: the actor's and the critics' (no V)
+        net_arch = {"pi": net_arch["pi"], "qf": net_arch["qf"]}
+    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
+    if algo == "cqlsac":  # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
+        policy_kwargs["share_features_extractor"] = True
+    extra: dict[str, Any] = {}
+    kwargs = dict(dcfg.iql) if algo == "iql" else dict(dcfg.cqlsac)
+    if spec.learner == "bc":
+        kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
+    if pretrains(arm):
+        ckpt = pretrain_path(cfg, arm, seed)
+        # raw_state: [s, phi(s)] (State only, checked when the config loads)
+        policy_kwargs = pretrained_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen",
+                                                 include_state=bool(setting.get("raw_state")),
+                                                 **{**policy_kwargs,
+                                                    "share_features_extractor": setting["placement"] == "shared"})
+        if setting["mode"] == "regularised":
+            extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
+    policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
+    return (IQL if algo == "iql" else CQLSAC), policy, {"policy_kwargs": policy_kwargs, **kwargs}, extra
+
+
+def build_unit(cfg: SwapConfig, arm: str, seed: int, env: Any, data: OfflineDataset) -> Any:
+    """A fresh model of the unit (the learner of :func:`unit_learner`) on ``data``, on the CPU."""
+    algo_cls, policy, kwargs, extra = unit_learner(cfg, arm, seed)
+    return algo_cls(policy, env, dataset=data, seed=seed, device="cpu", **kwargs, **extra)
+
+
 def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> dict[str, Any]:
     """Train and evaluate one (arm, seed); reuses a finished unit of the same key."""
     import torch as th
-
-    from sb3_icvf.algos import IQL
-    from sb3_icvf.extractor import icvf_policy_kwargs
 
     th.set_num_threads(1)
     cfg = SwapConfig.from_dict(cfg_dict)
@@ -469,29 +626,13 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
         data = rlv_dataset(data, passive_frames(cfg, spec.passive), reward="model", inverse_kwargs=fit,
                            reward_kwargs=fit, names=("labelled", "relabelled"))
     setting = arm_setting(dcfg, arm)
-    steps = setting["steps"]
-    net_arch = dict(dcfg.net_arch) if isinstance(dcfg.net_arch, dict) else list(dcfg.net_arch)
-    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
-    extra: dict[str, Any] = {}
-    iql_kwargs = dict(dcfg.iql)
-    if spec.learner == "bc":
-        iql_kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
-    if pretrains(arm):
-        ckpt = pretrain_path(cfg, arm, seed)
-        # raw_state: [s, phi(s)] (State only, checked when the config loads)
-        policy_kwargs = icvf_policy_kwargs(ckpt, freeze=setting["mode"] == "frozen", **policy_kwargs,
-                                           include_state=bool(setting.get("raw_state")),
-                                           share_features_extractor=setting["placement"] == "shared")
-        if setting["mode"] == "regularised":
-            extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
-    policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"
+    algo_cls, policy, kwargs, extra = unit_learner(cfg, arm, seed)
 
     def build() -> Any:
-        return IQL(policy, env, dataset=data, seed=seed, device="cpu", policy_kwargs=policy_kwargs,
-                   **iql_kwargs, **extra)
+        return algo_cls(policy, env, dataset=data, seed=seed, device="cpu", **kwargs, **extra)
 
     def resume(partial: Path) -> Any:
-        model = IQL.load(partial, env=env, device="cpu")
+        model = algo_cls.load(partial, env=env, device="cpu")
         model.set_dataset(data)
         if extra:
             model.set_passive_dataset(extra["passive_dataset"], extra["representation_alpha"])
@@ -503,13 +644,13 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
 
     # the model is saved (atomically) at every evaluation; a stopped unit resumes from the last one
     rows = train_offline_unit(
-        key=key, partial=Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{key}.zip", steps=steps,
+        key=key, partial=unit_partial(cfg, arm, seed), steps=setting["steps"],
         eval_interval=dcfg.eval_interval, build=build, resume=resume, evaluate=score,
         row={"seed": seed, "arm": arm},
     )
     env.close()
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": labelled,
-              "relabelled": len(data) - labelled,
+              "relabelled": len(data) - labelled, "algo": unit_algo(dcfg, arm),
               "final": rows[-1]["eval_score"], "rows": rows, "provenance": provenance()}
     write_json(path, result)
     return result
@@ -632,7 +773,10 @@ def _finished_iql(cfg: SwapConfig, arm: str, seed: int) -> Any:
 
     if arm not in ARMS or ARMS[arm].learner == "bc":
         raise ValueError(f"trained_unit_probe reads an IQL unit; {arm!r} is not one (arms: {sorted(ARMS)})")
-    final = final_model_path(Path(cfg.cache_dir) / "iql" / f"{arm}-s{seed}-{unit_key(cfg, arm, seed)}.zip")
+    if unit_algo(cfg.downstream, arm) != "iql":
+        raise ValueError(f"trained_unit_probe reads an IQL unit's V and advantage weights; {arm!r} is a "
+                         f"{unit_algo(cfg.downstream, arm)} unit here (downstream.algo), which has neither")
+    final = final_model_path(unit_partial(cfg, arm, seed))
     if not final.is_file():
         raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
                                 "run the experiment first")
@@ -664,7 +808,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). With
     ``against`` (another arm), ``actor_gap``: the mean |action difference| of the two arms' actors (same seed)
     on the held-out frames, left out where that arm has no kept model. It reads the units' kept models: the
-    experiment must have run them."""
+    experiment must have run them. A CQLSAC unit (``downstream.algo: cqlsac``) has no V: it is refused (ValueError)."""
     from sb3_icvf.probes import advantage_weight_stats
 
     model = _finished_iql(cfg, arm, seed)
@@ -762,6 +906,8 @@ def summarise(results: list[dict[str, Any]], arms: Sequence[str]) -> tuple[dict[
         mode += ", [s, phi(s)]" if first["setting"].get("raw_state") else ""
         if ARMS[arm].learner == "rlv":
             mode = f"RLV: + {first.get('relabelled', 0)} relabelled passive transitions"
+        if first.get("algo") == "cqlsac":  # (units from before algo existed are IQL's)
+            mode = f"CQLSAC; {mode}" if mode != "-" else "CQLSAC"
         steps = first["setting"].get("steps", first["rows"][-1]["step"])
         lines.append(f"| {arm} | {m:.3f} +- {sd:.3f} | {len(finals)} | {first['labelled']} | {steps} | {mode} |")
     return summary, "\n".join(lines) + "\n"
