@@ -371,3 +371,32 @@ def test_register_wraps_rl_zoo3s_algorithms():
     assert rl_zoo3.ALGOS["sac"] is ZooSAC and issubclass(ZooSAC, SAC) and ZooSAC._base() is SAC
     assert {name for name, cls in rl_zoo3.ALGOS.items() if cls in ONLINE_ALGOS.values()} == set(ONLINE_ALGOS)
     assert rl_zoo3.ALGOS["ars"].__name__ == "ARS"  # its policies take no features extractor
+
+
+def test_default_configs_are_package_data(monkeypatch, tmp_path):
+    """Without -conf, train and pretrain read the configs shipped in sb3_icvf/zoo/configs/ (importlib.resources),
+    wherever the working directory is; every shipped section passes its learner's key check."""
+    pytest.importorskip("rl_zoo3")
+    from sb3_icvf.zoo.cli import default_conf, prepare_train
+    from sb3_icvf.zoo.pretrain import check_pretrain_section, read_section
+
+    monkeypatch.chdir(tmp_path)
+    shipped = Path(__file__).resolve().parents[1] / "sb3_icvf" / "zoo" / "configs"
+    for algo in ("iql", "cql_qrdqn", "icvf"):
+        assert Path(default_conf(algo)) == shipped / f"{algo}.yml"
+    for algo in ("iql", "cql_qrdqn"):
+        for env_id in yaml.safe_load((shipped / f"{algo}.yml").read_text()):
+            args = prepare_train(["--algo", algo, "--env", env_id])
+            assert args[-2:] == ["-conf", str(shipped / f"{algo}.yml")]
+    for env_id in yaml.safe_load((shipped / "icvf.yml").read_text()):
+        check_pretrain_section(read_section(default_conf("icvf"), env_id), env_id)
+    with pytest.raises(ZooConfigError, match="no default config sac.yml"):
+        default_conf("sac")
+
+
+def test_train_help_needs_no_env_section(monkeypatch):
+    """``train --algo iql --help`` prints rl_zoo3's help (the default env, CartPole-v1, has no IQL section)."""
+    pytest.importorskip("rl_zoo3")
+    train = _capture_script(monkeypatch, "rl_zoo3.train", "train")
+    main(["train", "--algo", "iql", "--help"])
+    assert train == [["--algo", "iql", "--help", "--num-threads", "1"]]

@@ -161,7 +161,7 @@ def representation_settings(
     if check_files and not path.is_file():
         raise ZooDataNotFoundError(
             f"{where}: checkpoint {checkpoint} not found (relative paths are read from {Path.cwd()}); make one with "
-            "`python -m sb3_icvf.zoo pretrain --env ENV_ID -conf zoo_configs/icvf.yml -f logs/`"
+            "`python -m sb3_icvf.zoo pretrain --env ENV_ID [-conf FILE] -f logs/`"
         )
     from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_extractor_kwargs
 

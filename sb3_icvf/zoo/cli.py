@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import importlib.resources
+import os
 import sys
 import warnings
 from collections.abc import Iterator
@@ -79,12 +81,17 @@ def register() -> None:
 
 
 def default_conf(algo: str) -> str:
-    """``zoo_configs/<algo>.yml`` of the source checkout, else of the working directory."""
-    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        path = root / "zoo_configs" / f"{algo}.yml"
-        if path.is_file():
-            return str(path)
-    raise ZooConfigError(f"no zoo_configs/{algo}.yml found: pass the config with -conf FILE")
+    """The path of ``<algo>.yml``, the default config shipped in the package (``sb3_icvf/zoo/configs/``).
+
+    Found through :mod:`importlib.resources`, so it works from an installed wheel as from the source checkout.
+    """
+    resource = importlib.resources.files("sb3_icvf.zoo") / "configs" / f"{algo}.yml"
+    if not resource.is_file():
+        shipped = sorted(p.name for p in (importlib.resources.files("sb3_icvf.zoo") / "configs").iterdir())
+        raise ZooConfigError(f"no default config {algo}.yml (shipped: {shipped}): pass the config with -conf FILE")
+    if not isinstance(resource, os.PathLike):  # e.g. imported from a zip: rl_zoo3 needs a file on disk
+        raise ZooConfigError(f"the default {algo}.yml is not a file on disk ({resource}): pass the config with -conf FILE")
+    return os.fspath(resource)
 
 
 @contextlib.contextmanager
@@ -105,6 +112,8 @@ def prepare_train(args: list[str]) -> list[str]:
     from sb3_icvf.zoo.algos import ONLINE_ALGOS, ZOO_ALGOS, check_section_keys
     from sb3_icvf.zoo.pretrain import read_section
 
+    if any(a in ("-h", "--help") for a in args):  # rl_zoo3 prints its help; no env section to check
+        return args
     p = argparse.ArgumentParser(add_help=False)
     p.add_argument("--algo", default="ppo")
     p.add_argument("--env", default="CartPole-v1")

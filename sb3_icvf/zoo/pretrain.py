@@ -68,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="python -m sb3_icvf.zoo pretrain", description=__doc__.splitlines()[0])
     p.add_argument("--env", required=True, help="environment ID (selects the YAML section)")
-    p.add_argument("-conf", "--conf-file", default=None, help="zoo YAML with ICVF sections (default zoo_configs/icvf.yml)")
+    p.add_argument("-conf", "--conf-file", default=None, help="zoo YAML with ICVF sections (default: the packaged sb3_icvf/zoo/configs/icvf.yml)")
     p.add_argument("-f", "--log-folder", default="logs", help="log folder (the run goes to <folder>/icvf/<env>_<run>)")
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="override the section's n_timesteps (gradient steps)")
     p.add_argument("--seed", type=int, default=-1, help="override the config's seed")

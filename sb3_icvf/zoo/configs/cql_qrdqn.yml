@@ -1,6 +1,7 @@
-# CQL on QR-DQN (offline, Discrete actions) in rl-baselines3-zoo's format: one section per env id.
+# CQL on QR-DQN (offline, Discrete actions) in rl-baselines3-zoo's format: one section per env id. The default
+# config of `--algo cql_qrdqn` (shipped as sb3_icvf/zoo/configs/cql_qrdqn.yml; -conf FILE uses another):
 #
-#   python -m sb3_icvf.zoo train --algo cql_qrdqn --env CartPole-v1 -conf zoo_configs/cql_qrdqn.yml -f logs/
+#   python -m sb3_icvf.zoo train --algo cql_qrdqn --env CartPole-v1 -f logs/
 #
 # n_timesteps counts gradient steps. Besides rl_zoo3's keys and CQLQRDQN's / QRDQN's parameters
 # (cql_alpha, eval_epsilon, learning_rate, batch_size, tau, gamma, target_update_interval, max_grad_norm,

@@ -1,7 +1,7 @@
-# IQL (offline, Box actions) in rl-baselines3-zoo's format: one section per env id.
+# IQL (offline, Box actions) in rl-baselines3-zoo's format: one section per env id. The default config of
+# `--algo iql` (shipped in the package as sb3_icvf/zoo/configs/iql.yml; -conf FILE uses another):
 #
-#   python -m sb3_icvf.zoo train --algo iql --env SweepToTop-Gripper-State-Allo-TestLayout-v0 \
-#       -conf zoo_configs/iql.yml -n 500 -f logs/
+#   python -m sb3_icvf.zoo train --algo iql --env SweepToTop-Gripper-State-Allo-TestLayout-v0 -n 500 -f logs/
 #
 # n_timesteps counts gradient steps (the env is never stepped; --eval-freq also counts gradient steps).
 # Besides rl_zoo3's keys (n_timesteps, policy, policy_kwargs, env_kwargs, env_wrapper, frame_stack, ...)

@@ -1,9 +1,9 @@
 # ICVF pre-training in rl-baselines3-zoo's layout: one section per env id, keys of sb3_icvf.icvf.ICVFConfig
 # plus dataset (npz path, local Minari id or recipe:NAME), n_timesteps (gradient steps) and optionally
-# preset (state | image).
+# preset (state | image). The default config of `pretrain` (shipped as sb3_icvf/zoo/configs/icvf.yml;
+# -conf FILE uses another):
 #
-#   python -m sb3_icvf.zoo pretrain --env SweepToTop-Gripper-State-Allo-TestLayout-v0 \
-#       -conf zoo_configs/icvf.yml -f logs/
+#   python -m sb3_icvf.zoo pretrain --env SweepToTop-Gripper-State-Allo-TestLayout-v0 -f logs/
 #
 # writes logs/icvf/SweepToTop-Gripper-State-Allo-TestLayout-v0_<run>/icvf.pt, for iql.yml's checkpoint: key.
 SweepToTop-Gripper-State-Allo-TestLayout-v0:
