@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo gridworld test bench lint clean
+.PHONY: demo gridworld test test-fast bench lint clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -d $(VENV) || $(PY) -m venv $(VENV)
@@ -20,8 +20,13 @@ demo: $(STAMP)
 gridworld: $(STAMP)
 	$(BIN)/python scripts/gridworld_icvf.py --out results/gridworld
 
+# every test (unit and integration), the 15 slowest named at the end
 test: $(STAMP)
-	$(BIN)/python -m pytest tests
+	$(BIN)/python -m pytest tests --durations=15
+
+# the unit tests only (tests/unit/, mirroring the package): a couple of minutes
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest tests/unit -m "not slow"
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_pretrain.py --json results/bench_pretrain.json

@@ -11,7 +11,7 @@ import yaml
 
 from sb3_icvf.experiments import embodiment_swap as es
 
-SMOKE = Path(__file__).resolve().parents[1] / "zoo_configs" / "experiments" / "embodiment_swap_smoke.yml"
+SMOKE = Path(__file__).resolve().parents[2] / "zoo_configs" / "experiments" / "embodiment_swap_smoke.yml"
 
 
 def _smoke(tmp_path: Path) -> es.SwapConfig:

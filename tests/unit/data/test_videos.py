@@ -144,7 +144,7 @@ def test_yaml_and_csv_manifests(tmp_path, videos) -> None:
     ds = ingest_videos(csv_path, videos).dataset
     assert len(ds) == 35 // 2 + 30
 
-    shipped = read_manifest(Path(__file__).parents[1] / "zoo_configs" / "atari_youtube_videos.yaml")
+    shipped = read_manifest(Path(__file__).resolve().parents[3] / "zoo_configs" / "atari_youtube_videos.yaml")
     assert len(shipped) == 37 and {s.game for s in shipped} == {"Breakout", "Pong", "Qbert", "Seaquest"}
     pong = [s for s in shipped if s.game == "Pong"]
     assert len(pong) == 7 and pong[0] == VideoSpec("p88R2_3yWPA", "Pong", (1, 1, 398, 222), 50, 3985, 1)

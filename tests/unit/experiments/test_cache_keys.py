@@ -17,7 +17,7 @@ import sb3_icvf.experiments.embodiment_swap as es
 import sb3_icvf.experiments.maze as mx
 from sb3_icvf.experiments import cache
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 CONFIGS = ROOT / "zoo_configs" / "experiments"
 OTHER_METHODS = ("vip", "cpc", "curl", "apv")
 

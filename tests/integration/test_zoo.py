@@ -381,7 +381,7 @@ def test_default_configs_are_package_data(monkeypatch, tmp_path):
     from sb3_icvf.zoo.pretrain import check_pretrain_section, read_section
 
     monkeypatch.chdir(tmp_path)
-    shipped = Path(__file__).resolve().parents[1] / "sb3_icvf" / "zoo" / "configs"
+    shipped = Path(__file__).resolve().parents[2] / "sb3_icvf" / "zoo" / "configs"
     for algo in ("iql", "cql_qrdqn", "icvf"):
         assert Path(default_conf(algo)) == shipped / f"{algo}.yml"
     for algo in ("iql", "cql_qrdqn"):

@@ -16,7 +16,7 @@ from sb3_icvf.data import PassiveDataset
 from sb3_icvf.icvf import ICVF
 
 SMALL = ["--set", "hidden_dims=[16,8]", "--set", "batch_size=32", "--set", "ensemble_size=1"]
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _npz(tmp_path: Path, rows: int = 300) -> Path:

@@ -17,9 +17,10 @@ import pytest
 from sb3_icvf.experiments.common import feature_scale, map_jobs, ridge_r2
 from sb3_icvf.experiments.maze_probes import decode_probe
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
+@pytest.mark.slow  # spawns processes or compiles: integration-sized, left to make test
 def test_map_jobs_keeps_job_order_serial_and_spawned() -> None:
     jobs = [(2, 3), (3, 2), (5, 1)]
     assert map_jobs(pow, jobs, 1) == map_jobs(pow, jobs, 2) == [8, 9, 5]
@@ -37,6 +38,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow  # spawns processes or compiles: integration-sized, left to make test
 def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
     (tmp_path / "slowjob.py").write_text(textwrap.dedent("""
         import os, time

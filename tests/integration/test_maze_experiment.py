@@ -14,7 +14,7 @@ pytest.importorskip("gymnasium_robotics")
 from sb3_icvf.experiments import maze as mx  # noqa: E402
 from sb3_icvf.experiments.common import read_metrics  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ROOT / "zoo_configs" / "experiments" / "antmaze_smoke.yml"
 
 

@@ -458,6 +458,7 @@ def test_mixed_precision_bf16_trains_saves_and_rejects_unknown(tmp_path):
     assert moved.dtype == th.uint8 and np.array_equal(moved.numpy(), frames)  # frames travel as uint8
 
 
+@pytest.mark.slow  # spawns processes or compiles: integration-sized, left to make test
 def test_compile_opt_in_matches_eager():
     """compile=True runs the update's forward and backward as one torch.compile graph, with the eager results."""
     rng = np.random.default_rng(1)

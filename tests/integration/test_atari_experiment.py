@@ -21,7 +21,7 @@ from sb3_icvf.experiments import atari as ax  # noqa: E402
 from sb3_icvf.experiments.common import read_metrics  # noqa: E402
 from sb3_icvf.probes import feature_spread  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ROOT / "zoo_configs" / "experiments" / "atari_smoke.yml"
 
 

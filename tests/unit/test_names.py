@@ -20,7 +20,7 @@ import sb3_icvf.extractor
 import sb3_icvf.methods
 import sb3_icvf.regularizer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # (module, old name, the object it must be, the new spelling its warning names)
 DEPRECATED = [
@@ -104,6 +104,7 @@ def test_methods_registers_the_icvf_and_every_baseline() -> None:
 FIRST_IMPORTS = ["sb3_icvf", "sb3_icvf.methods", "sb3_icvf.baselines", "sb3_icvf.extractor", "sb3_icvf.regularizer"]
 
 
+@pytest.mark.slow  # spawns processes or compiles: integration-sized, left to make test
 @pytest.mark.parametrize("first", FIRST_IMPORTS)
 def test_import_in_any_order_emits_no_deprecation_warning(first) -> None:
     """No import cycle whichever module comes first, and importing (star imports too) never warns."""

@@ -24,7 +24,7 @@ import pytest
 
 from sb3_icvf.data import PassiveDataset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SOURCES = ("pyproject.toml", "README.md", "LICENSE", "CITATION.cff", "sb3_icvf", "envs")
 ZOO_CONFIGS = ("cql_qrdqn.yml", "icvf.yml", "iql.yml")
 
