@@ -4,9 +4,9 @@ Pre-train phi(s) on passive (action- and reward-free) data, then hand it to any 
 its features extractor, or to the offline learners IQL, CQLSAC and CQLQRDQN.
 """
 
-import warnings
 from typing import Any
 
+from sb3_icvf._deprecation import deprecated_names
 from sb3_icvf.algos import CQLQRDQN, CQLSAC, IQL
 from sb3_icvf.data import GoalSampler, OfflineDataset, PassiveDataset
 from sb3_icvf.errors import CorruptFileError
@@ -23,13 +23,7 @@ _DEPRECATED: dict[str, tuple[Any, str]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
-    if name in _DEPRECATED:
-        value, new = _DEPRECATED[name]
-        warnings.warn(f"sb3_icvf.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names("sb3_icvf", _DEPRECATED)
 
 
 __all__ = [

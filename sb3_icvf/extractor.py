@@ -18,7 +18,6 @@ The old names (``ICVFFeaturesExtractor``, ``icvf_policy_kwargs``, ``icvf_extract
 from __future__ import annotations
 
 import os
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,7 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from sb3_icvf._deprecation import deprecated_names
 from sb3_icvf.checkpoint import check_space_compatible, dict_to_space, load_checkpoint
 from sb3_icvf.icvf import ICVFConfig, build_network
 from sb3_icvf.methods import METHODS
@@ -222,13 +222,7 @@ _DEPRECATED: dict[str, tuple[Any, str]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
-    if name in _DEPRECATED:
-        value, new = _DEPRECATED[name]
-        warnings.warn(f"sb3_icvf.extractor.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names("sb3_icvf.extractor", _DEPRECATED)
 
 
 __all__ = [

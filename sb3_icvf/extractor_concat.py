@@ -6,11 +6,11 @@ The old names still work (models saved with them load) and warn with the new spe
 from __future__ import annotations
 
 import os
-import warnings
 from typing import Any
 
 import gymnasium as gym
 
+from sb3_icvf._deprecation import deprecated_names
 from sb3_icvf.extractor import PretrainedFeaturesExtractor, pretrained_policy_kwargs
 
 
@@ -35,13 +35,7 @@ _DEPRECATED = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated old names, with a ``DeprecationWarning`` naming the new spelling."""
-    if name in _DEPRECATED:
-        value, new = _DEPRECATED[name]
-        warnings.warn(f"sb3_icvf.extractor_concat.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names("sb3_icvf.extractor_concat", _DEPRECATED)
 
 
 __all__: list[str] = []  # only deprecated names are left here, reached through __getattr__

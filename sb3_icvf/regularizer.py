@@ -10,12 +10,12 @@ ICVF's psi, T, A, B; CPC's psi; CURL's W; APV's latent model) keep learning with
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import torch as th
 from torch import nn
 
+from sb3_icvf._deprecation import deprecated_names
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.extractor import PretrainedFeaturesExtractor
 from sb3_icvf.methods import load_pretrainer
@@ -91,13 +91,7 @@ _DEPRECATED: dict[str, tuple[Any, str]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated old name, with a ``DeprecationWarning`` naming the new spelling."""
-    if name in _DEPRECATED:
-        value, new = _DEPRECATED[name]
-        warnings.warn(f"sb3_icvf.regularizer.{name} is deprecated; use {new}", DeprecationWarning, stacklevel=2)
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names("sb3_icvf.regularizer", _DEPRECATED)
 
 
 __all__ = ["PretrainRegularizer"]
