@@ -92,6 +92,20 @@ def main() -> None:
         step, acc, distinct, _ = runs[-1]
         text.append(f"| `{name}` | {step} | {acc:.3f} | {distinct} |")
     text.append("")
+    enc = json.loads((HERE / "pretraining" / "encoders.json").read_text())
+    log = (HERE / "pretraining" / "progress_nature_release.csv").read_text().splitlines()
+    col = log[0].split(",").index("train/adv_positive")
+    adv = [float(line.split(",")[col]) for line in log[1:]]
+    text += ["The two encoders after 3k ICVF steps on the videos (atari_cpu's settings, seed 100;",
+             "`pretraining/encoders.py` on the held-out probe episodes; `random_init` is the Nature network's",
+             "initialisation, the arms without pre-training). The release encoder's run",
+             f"(`pretraining/progress_nature_release.csv`) logged `train/adv_positive` {len(adv)} times, at most {max(adv):g}:", "",
+             "| encoder | steps | action probe | feature spread | V(s, z, z) range |", "|---|---|---|---|---|"]
+    for name, row in enc.items():
+        cells = [str(row.get("steps", "")), f"{row['action_probe']:.3f}"]
+        cells += [f"{row[k]:.2e}" if k in row else "" for k in ("feature_spread", "vzz_range")]
+        text.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    text.append("")
     notes = HERE / "NOTES.md"
     if notes.is_file():
         text += ["", notes.read_text().rstrip(), ""]
