@@ -104,6 +104,8 @@ ARMS: dict[str, ArmSpec] = {
     "icvf_frozen": ArmSpec("icvf", mode="frozen", description="ICVF, representation frozen"),
     "icvf_finetuned": ArmSpec("icvf", mode="finetuned", description="ICVF, finetuned without the regulariser"),
     "icvf_regularised": ArmSpec("icvf", mode="regularised", description="ICVF, finetuned with alpha x ICVF loss"),
+    "random_frozen": ArmSpec(None, mode="frozen", description="the same head on the randomly initialised network, "
+                             "frozen: the control that says whether a frozen representation adds anything"),
     "bc": ArmSpec(None, mode="finetuned", learner="bc",
                   description="behaviour cloning on the labelled transitions (the same network, randomly initialised)"),
     "oracle": ArmSpec(None, mode="finetuned", data="oracle",

@@ -257,3 +257,20 @@ def test_rlv_arm_labels_the_videos_with_rlv_models(smoke_run: tuple[ax.AtariConf
     assert np.isfinite(result["final"])
     with pytest.raises(ValueError, match="unknown downstream.rlv keys"):
         ax.AtariConfig.from_dict({**values, "downstream": {**values["downstream"], "rlv": {"stepz": 3}}})
+
+
+def test_bc_and_random_frozen_arms(smoke_run: tuple[ax.AtariConfig, Path, dict]) -> None:
+    """bc trains the same network by cross-entropy alone; random_frozen keeps the random initialisation fixed."""
+    from sb3_icvf.algos import CQLQRDQN
+    from sb3_icvf.methods import load_pretrainer
+
+    cfg, out, _ = smoke_run
+    bc = json.loads(ax.unit_path(out, "Pong", "bc", 0).read_text())
+    frozen = json.loads(ax.unit_path(out, "Pong", "random_frozen", 0).read_text())
+    assert bc["setting"]["mode"] == "finetuned" and frozen["setting"]["mode"] == "frozen"
+    model = CQLQRDQN.load(bc["model"], device="cpu")
+    assert (model.td_weight, model.cql_alpha) == (0.0, 1.0)
+    trained = CQLQRDQN.load(frozen["model"], device="cpu").policy.quantile_net.features_extractor
+    init = load_pretrainer(ax.arm_checkpoint(cfg, "Pong", "random_frozen", 0), device="cpu").network.encoder
+    for a, b in zip(trained.encoder.state_dict().values(), init.state_dict().values(), strict=True):
+        assert th.equal(a, b)  # frozen: the encoder is the random initialisation, unchanged

@@ -3,7 +3,7 @@
 name: atari_smoke
 games: [Pong]
 seeds: [0]
-arms: [none, icvf, icvf_frozen, oracle, bc]
+arms: [none, icvf, icvf_frozen, oracle, bc, random_frozen]
 videos: {videos: 1, frames: 240, size: [160, 120], epsilon: 0.1, seed: 1000}
 labelled: {transitions: 300, epsilon: 0.3, oracle_transitions: 200}
 pretrain:
