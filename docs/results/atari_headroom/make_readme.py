@@ -15,6 +15,9 @@ RUNS = {  # folder -> what it changes against atari_cpu's learner (all: Pong, se
     "frozen_std": "the random initialisation frozen, its features standardised (downstream.standardize_features), "
                   "a 256-unit hidden layer, learning rate 1e-3, n-step 3",
     "icvf_frozen": "frozen_std's learner on the ICVF pre-trained 3k steps on the videos (atari_cpu's settings)",
+    "nstep1": "frozen_std's none with one-step TD (`downstream.cql.n_step=1`): what n-step 3 buys",
+    "frozen_std_s101": "frozen_std's none and oracle on downstream seed 101 (the same random network, seed 100's "
+                       "`pretrain.seed`): how much the seed moves them",
 }
 ARM_NAMES = {"bc": "bc (behaviour cloning)", "none": "none (no pre-training)", "oracle": "oracle (200k labelled "
              "transitions of the videos' player)", "icvf_frozen": "icvf_frozen"}
@@ -73,7 +76,7 @@ def main() -> None:
         "",
         "Runs (each folder holds the experiment's own table.md, metrics.csv, summary.json, probes.json, curves):",
         "",
-        *[f"- `{folder}/`: {what}." for folder, what in RUNS.items()],
+        *[f"- `{folder}/`: {what}." for folder, what in RUNS.items() if (HERE / folder).is_dir()],
         "",
         "Commands (from the repository root):",
         "",
