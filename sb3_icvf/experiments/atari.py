@@ -46,15 +46,7 @@ import yaml
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
 from sb3_icvf.data.passive import PassiveDataset
-from sb3_icvf.experiments.cache import (
-    cache_key,
-    meaningful,
-    note_reuse,
-    provenance,
-    record_provenance,
-    reuse_file,
-    stale_unit_line,
-)
+from sb3_icvf.experiments import cache as caching
 from sb3_icvf.experiments.common import PretrainConfig as _PretrainConfig
 from sb3_icvf.experiments.common import (
     choice,
@@ -290,7 +282,7 @@ class AtariConfig:
 
 def freeze_code(cfg: AtariConfig) -> AtariConfig:
     """Record in ``cfg.code`` the code the run starts with (its provenance; kept where already set)."""
-    cfg.code = cfg.code or dict(provenance())
+    cfg.code = cfg.code or dict(caching.provenance())
     return cfg
 
 
@@ -300,12 +292,12 @@ def _data_dir(cfg: AtariConfig) -> Path:
 
 
 def _data_path(cfg: AtariConfig, game: str, kind: str, spec: dict[str, Any]) -> Path:
-    key = cache_key(f"data/{kind}", CACHE_VERSION["data"], spec)
+    key = caching.cache_key(f"data/{kind}", CACHE_VERSION["data"], spec)
     return _data_dir(cfg) / f"{game.lower()}-{kind}-{key}.npz"
 
 
 def passive_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    v = meaningful(cfg.videos)
+    v = caching.meaningful(cfg.videos)
     if cfg.videos.video_dir is not None:  # the user's files: name them, and their sizes, in the key
         folder = Path(cfg.videos.video_dir)
         if not folder.is_dir():
@@ -320,7 +312,7 @@ def passive_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def labelled_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    spec = {"game": game, **meaningful(cfg.labelled)}
+    spec = {"game": game, **caching.meaningful(cfg.labelled)}
     spec.pop("oracle_transitions", None)
     return spec
 
@@ -330,7 +322,7 @@ def labelled_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def oracle_spec(cfg: AtariConfig, game: str) -> dict[str, Any]:
-    return {"game": game, "videos": meaningful(cfg.videos), "transitions": cfg.labelled.oracle_transitions}
+    return {"game": game, "videos": caching.meaningful(cfg.videos), "transitions": cfg.labelled.oracle_transitions}
 
 
 def oracle_path(cfg: AtariConfig, game: str) -> Path:
@@ -338,7 +330,7 @@ def oracle_path(cfg: AtariConfig, game: str) -> Path:
 
 
 def probe_path(cfg: AtariConfig, game: str) -> Path:
-    return _data_path(cfg, game, "probe", {"game": game, **meaningful(cfg.probe)})
+    return _data_path(cfg, game, "probe", {"game": game, **caching.meaningful(cfg.probe)})
 
 
 def _user_manifest(cfg: AtariConfig, game: str) -> list[Any]:
@@ -368,7 +360,7 @@ def make_passive(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = passive_path(cfg, game)
-    if reuse_file(path):
+    if caching.reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     v = cfg.videos
@@ -389,7 +381,7 @@ def make_passive(cfg_dict: dict[str, Any], game: str) -> str:
     else:
         result = ingest_videos(_user_manifest(cfg, game), v.video_dir, frame_stack=4)
     result.dataset.save_npz(path)
-    record_provenance(path)
+    caching.record_provenance(path)
     return str(path)
 
 
@@ -399,7 +391,7 @@ def make_labelled(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = labelled_path(cfg, game)
-    if reuse_file(path):
+    if caching.reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     lab = cfg.labelled
@@ -419,7 +411,7 @@ def make_labelled(cfg_dict: dict[str, Any], game: str) -> str:
     else:
         collect_atari(AtariCollectConfig(game=game, epsilon=float(lab.epsilon), steps=int(lab.transitions),
                                          seed=int(lab.seed)), path, "npz", compress=False)
-    record_provenance(path)
+    caching.record_provenance(path)
     return str(path)
 
 
@@ -429,12 +421,12 @@ def make_oracle(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = oracle_path(cfg, game)
-    if reuse_file(path):
+    if caching.reuse_file(path):
         return str(path)
     n = cfg.labelled.oracle_transitions or len(PassiveDataset.from_npz(passive_path(cfg, game)).transition_indices)
     collect_atari(AtariCollectConfig(game=game, epsilon=float(cfg.videos.epsilon), steps=int(n),
                                      seed=int(cfg.videos.seed)), path, "npz", compress=False)
-    record_provenance(path)
+    caching.record_provenance(path)
     return str(path)
 
 
@@ -444,11 +436,11 @@ def make_probe(cfg_dict: dict[str, Any], game: str) -> str:
 
     cfg = AtariConfig.from_dict(cfg_dict)
     path = probe_path(cfg, game)
-    if not reuse_file(path):
+    if not caching.reuse_file(path):
         collect_atari(AtariCollectConfig(game=game, epsilon=0.0, steps=int(cfg.probe.frames),
                                          seed=int(cfg.probe.seed), max_episode_steps=max(10, int(cfg.probe.frames) // 4)),
                       path, "npz", compress=False)
-        record_provenance(path)
+        caching.record_provenance(path)
     return str(path)
 
 
@@ -481,7 +473,7 @@ def pretrain_path(cfg: AtariConfig, game: str, method: str, seed: int, steps: in
     """The checkpoint of ``method`` on ``game`` after ``steps`` (default ``pretrain.steps``; 0: random init)."""
     steps = cfg.pretrain.steps if steps is None else steps
     seed = cfg.pretrain.run_seed(seed, cfg.seeds)
-    key = cache_key("pretrain", CACHE_VERSION["pretrain"], {
+    key = caching.cache_key("pretrain", CACHE_VERSION["pretrain"], {
         "data": passive_path(cfg, game).name, "preset": cfg.pretrain.preset, "steps": steps, "method": method,
         "config": pretrain_overrides(cfg, method), "seed": seed})
     tag = "init" if steps == 0 else method
@@ -506,7 +498,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
     path = pretrain_path(cfg, game, method, seed, steps)
     done = path.with_suffix(".done")
     if done.exists():
-        note_reuse(path, json.loads(done.read_text()).get("provenance"))
+        caching.note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = PassiveDataset.from_npz(passive_path(cfg, game))
     model = make_pretrainer(method, passive, pretrain_overrides(cfg, method), preset=cfg.pretrain.preset,
@@ -515,7 +507,7 @@ def pretrain_one(cfg_dict: dict[str, Any], game: str, method: str, seed: int, st
         model.save(path)
     else:
         model.fit(steps, checkpoint_path=path, checkpoint_interval=max(1, steps // 10), log_interval=0)
-    write_json(done, {"steps": steps, "provenance": provenance()})
+    write_json(done, {"steps": steps, "provenance": caching.provenance()})
     return str(path)
 
 
@@ -574,9 +566,9 @@ def final_model_path(cfg: AtariConfig, game: str, arm: str, seed: int, key: str)
 
 def unit_key(cfg: AtariConfig, game: str, arm: str, seed: int) -> str:
     data = oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game)
-    return cache_key("downstream", CACHE_VERSION["downstream"], {
-        "downstream": meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm)), "data": data.name,
-        "ckpt": arm_checkpoint(cfg, game, arm, seed).name, "arm": meaningful(ARMS[arm]), "seed": seed})
+    return caching.cache_key("downstream", CACHE_VERSION["downstream"], {
+        "downstream": caching.meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm)), "data": data.name,
+        "ckpt": arm_checkpoint(cfg, game, arm, seed).name, "arm": caching.meaningful(ARMS[arm]), "seed": seed})
 
 
 def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed: int) -> dict[str, Any]:
@@ -593,9 +585,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
-            note_reuse(path, done.get("provenance"))
+            caching.note_reuse(path, done.get("provenance"))
             return done
-        print(stale_unit_line(path, done, key))
+        print(caching.stale_unit_line(path, done, key))
     env = make_eval_env(cfg, game)
     data = OfflineDataset.from_npz(oracle_path(cfg, game) if ARMS[arm].data == "oracle" else labelled_path(cfg, game))
     data.check_spaces(env)
@@ -653,7 +645,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
     env.close()
     result = {"key": key, "task": game.lower(), "game": game, "arm": arm, "seed": seed, "setting": setting,
               "labelled": labelled, "relabelled": len(data) - labelled, "final": rows[-1]["return"],
-              "model": str(final), "rows": rows, "provenance": provenance()}
+              "model": str(final), "rows": rows, "provenance": caching.provenance()}
     write_json(path, result)
     return result
 

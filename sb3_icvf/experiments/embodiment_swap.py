@@ -42,15 +42,7 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
-from sb3_icvf.experiments.cache import (
-    cache_key,
-    meaningful,
-    note_reuse,
-    provenance,
-    record_provenance,
-    reuse_file,
-    stale_unit_line,
-)
+from sb3_icvf.experiments import cache as caching
 from sb3_icvf.experiments.common import (
     PretrainConfig,
     final_model_path,
@@ -385,7 +377,7 @@ def collect_specs(cfg: DataConfig, embodiment: str) -> list[dict[str, Any]]:
 
 
 def data_path(cache: Path, spec: dict[str, Any]) -> Path:
-    key = cache_key("data", CACHE_VERSION["data"], spec)
+    key = caching.cache_key("data", CACHE_VERSION["data"], spec)
     return cache / "data" / f"{spec['embodiment'].lower()}-{spec['policy']}-{key}.npz"
 
 
@@ -394,14 +386,14 @@ def collect_one(cache: Path, spec: dict[str, Any]) -> Path:
     from sb3_icvf.collect import SweepCollectConfig, collect_sweep_episodes, episodes_to_offline
 
     path = data_path(cache, spec)
-    if reuse_file(path):
+    if caching.reuse_file(path):
         return path
     cfg = SweepCollectConfig(**spec)
     episodes, meta, env = collect_sweep_episodes(cfg)
     data = episodes_to_offline(episodes, env.action_space, meta)
     env.close()
     data.save_npz(path)
-    record_provenance(path)
+    caching.record_provenance(path)
     return path
 
 
@@ -425,7 +417,7 @@ def check_layout(data: OfflineDataset, env: Any, what: str) -> None:
 def pretrain_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     spec = ARMS[arm]
     specs = [s for body in spec.passive or () for s in collect_specs(cfg.data, body)]
-    return cache_key("pretrain", CACHE_VERSION["pretrain"], {
+    return caching.cache_key("pretrain", CACHE_VERSION["pretrain"], {
         "data": [data_path(Path("."), s).name for s in specs],
         # per_seed and seed only pick which runs exist (a run's own seed is below); only this method's settings
         "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps, "method": spec.method,
@@ -451,7 +443,7 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
     path = pretrain_path(cfg, arm, seed)
     done = path.with_suffix(".done")
     if done.exists():
-        note_reuse(path, json.loads(done.read_text()).get("provenance"))
+        caching.note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = passive_frames(cfg, ARMS[arm].passive or ())
     method = ARMS[arm].method
@@ -459,7 +451,7 @@ def pretrain_one(cfg_dict: dict[str, Any], arm: str, seed: int) -> str:
                             seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
-    write_json(done, {"steps": cfg.pretrain.steps, "provenance": provenance()})
+    write_json(done, {"steps": cfg.pretrain.steps, "provenance": caching.provenance()})
     return str(path)
 
 
@@ -536,16 +528,16 @@ def unit_algo(cfg: DownstreamConfig, arm: str) -> str:
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     """The unit's cache key: its settings (only its own algorithm's keywords), data, checkpoint, arm and seed."""
     ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
-    downstream = meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm))
+    downstream = caching.meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm))
     # an IQL unit (a bc arm's too) reads neither algo nor cqlsac, a CQLSAC unit not iql: a key holds what is read,
     # so IQL keys stay as before algo existed, and a bc arm's is the same under either algo
     for unread in (("algo", "cqlsac") if unit_algo(cfg.downstream, arm) == "iql" else ("iql",)):
         downstream.pop(unread, None)
     if unit_algo(cfg.downstream, arm) == "cqlsac" and isinstance(downstream.get("net_arch"), dict):
         downstream["net_arch"] = {k: v for k, v in downstream["net_arch"].items() if k != "vf"}  # SAC has no V
-    return cache_key("downstream", CACHE_VERSION["downstream"], {
+    return caching.cache_key("downstream", CACHE_VERSION["downstream"], {
         "downstream": downstream,
-        "data": meaningful(cfg.data), "ckpt": ckpt, "arm": meaningful(ARMS[arm]), "seed": seed,
+        "data": caching.meaningful(cfg.data), "ckpt": ckpt, "arm": caching.meaningful(ARMS[arm]), "seed": seed,
     })
 
 
@@ -611,9 +603,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
-            note_reuse(path, done.get("provenance"))
+            caching.note_reuse(path, done.get("provenance"))
             return done
-        print(stale_unit_line(path, done, key))
+        print(caching.stale_unit_line(path, done, key))
     spec, dcfg = ARMS[arm], cfg.downstream
     env = make_env(cfg.data)
     data = labelled_data(cfg, arm, seed)
@@ -651,7 +643,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
     env.close()
     result = {"key": key, "arm": arm, "seed": seed, "setting": setting, "labelled": labelled,
               "relabelled": len(data) - labelled, "algo": unit_algo(dcfg, arm),
-              "final": rows[-1]["eval_score"], "rows": rows, "provenance": provenance()}
+              "final": rows[-1]["eval_score"], "rows": rows, "provenance": caching.provenance()}
     write_json(path, result)
     return result
 

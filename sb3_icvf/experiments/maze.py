@@ -35,15 +35,7 @@ import yaml
 
 from sb3_icvf.data.io import atomic_write, write_json
 from sb3_icvf.data.offline import OfflineDataset
-from sb3_icvf.experiments.cache import (
-    cache_key,
-    meaningful,
-    note_reuse,
-    provenance,
-    record_provenance,
-    reuse_file,
-    stale_unit_line,
-)
+from sb3_icvf.experiments import cache as caching
 from sb3_icvf.experiments.common import PretrainConfig as _PretrainConfig
 from sb3_icvf.experiments.common import (
     choice,
@@ -270,7 +262,7 @@ def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
 # ----------------------------------------------------------------------------------- data
 def freeze_code(cfg: MazeConfig) -> MazeConfig:
     """Record in ``cfg.code`` the code the run starts with (its provenance; kept where already set)."""
-    cfg.code = cfg.code or dict(provenance())
+    cfg.code = cfg.code or dict(caching.provenance())
     return cfg
 
 
@@ -285,7 +277,7 @@ def collect_spec(cfg: MazeConfig, name: str) -> dict[str, Any]:
 
 
 def data_path(cfg: MazeConfig, name: str) -> Path:
-    key = cache_key("data", CACHE_VERSION["data"], {"spec": collect_spec(cfg, name), "body": TASKS[name].body})
+    key = caching.cache_key("data", CACHE_VERSION["data"], {"spec": collect_spec(cfg, name), "body": TASKS[name].body})
     return Path(cfg.cache_dir) / "data" / f"{name}-{key}.npz"
 
 
@@ -293,7 +285,7 @@ def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
     """Collect (or reuse) dataset ``name``; the npz is written atomically, so a partial one never counts."""
     cfg = MazeConfig.from_dict(cfg_dict)
     path = data_path(cfg, name)
-    if reuse_file(path):
+    if caching.reuse_file(path):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     spec = collect_spec(cfg, name)
@@ -305,7 +297,7 @@ def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
         from sb3_icvf.collect.maze import PointMazeCollectConfig, collect_pointmaze
 
         collect_pointmaze(PointMazeCollectConfig(**spec), path, "npz")
-    record_provenance(path)
+    caching.record_provenance(path)
     return str(path)
 
 
@@ -374,7 +366,7 @@ def icvf_overrides(cfg: MazeConfig, arm: str) -> dict[str, Any]:
 
 def pretrain_path(cfg: MazeConfig, name: str, arm: str, seed: int) -> Path:
     seed = cfg.pretrain.run_seed(seed, cfg.seeds)
-    key = cache_key("pretrain", CACHE_VERSION["pretrain"], {
+    key = caching.cache_key("pretrain", CACHE_VERSION["pretrain"], {
         "data": data_path(cfg, name).name, "preset": cfg.pretrain.preset, "steps": cfg.pretrain.steps,
         "config": icvf_overrides(cfg, arm), "seed": seed, "method": ARMS[arm].method,
     })
@@ -392,14 +384,14 @@ def pretrain_one(cfg_dict: dict[str, Any], name: str, arm: str, seed: int) -> st
     path = pretrain_path(cfg, name, arm, seed)
     done = path.with_suffix(".done")
     if done.exists():
-        note_reuse(path, json.loads(done.read_text()).get("provenance"))
+        caching.note_reuse(path, json.loads(done.read_text()).get("provenance"))
         return str(path)
     passive = load_dataset(cfg, name).passive()
     model = make_pretrainer(ARMS[arm].method, passive, icvf_overrides(cfg, arm), preset=cfg.pretrain.preset,
                             seed=seed, device="cpu")
     interval = max(1, cfg.pretrain.steps // 10)
     model.fit(cfg.pretrain.steps, checkpoint_path=path, checkpoint_interval=interval, log_interval=0)
-    write_json(done, {"steps": cfg.pretrain.steps, "provenance": provenance()})
+    write_json(done, {"steps": cfg.pretrain.steps, "provenance": caching.provenance()})
     return str(path)
 
 
@@ -486,11 +478,11 @@ def unit_key(cfg: MazeConfig, name: str, arm: str, seed: int) -> str:
     setting = arm_setting(cfg.downstream, arm, TASKS[name].maze)
     # the key holds the steps this unit trains, not the table they came from: a unit of a run with
     # ``steps: 50000`` is the same unit as one of ``maze_steps: {Large: 50000}`` and is reused
-    d = meaningful(cfg.downstream, maze_steps=None, arm_settings=setting,
+    d = caching.meaningful(cfg.downstream, maze_steps=None, arm_settings=setting,
                    steps=cfg.downstream.maze_steps.get(TASKS[name].maze, cfg.downstream.steps))
     d.pop("maze_steps")
-    return cache_key("downstream", CACHE_VERSION["downstream"], {
-        "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": meaningful(ARMS[arm]), "seed": seed,
+    return caching.cache_key("downstream", CACHE_VERSION["downstream"], {
+        "downstream": d, "data": data_path(cfg, name).name, "ckpt": ckpt, "arm": caching.meaningful(ARMS[arm]), "seed": seed,
     })
 
 
@@ -524,9 +516,9 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
-            note_reuse(path, done.get("provenance"))
+            caching.note_reuse(path, done.get("provenance"))
             return done
-        print(stale_unit_line(path, done, key))
+        print(caching.stale_unit_line(path, done, key))
     task = TASKS[name]
     env = make_eval_env(cfg, task)
     data = labelled_data(cfg, name, arm, seed)
@@ -554,7 +546,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
     )
     env.close()
     result = {"key": key, "task": name, "arm": arm, "seed": seed, "setting": setting, "labelled": len(data),
-              "final": rows[-1]["success"], "rows": rows, "provenance": provenance()}
+              "final": rows[-1]["success"], "rows": rows, "provenance": caching.provenance()}
     write_json(path, result)
     return result
 
