@@ -1,7 +1,9 @@
-"""BC learnability diagnostic (a cleaned copy of the script that ran: the same logic, settings and paths): held-out accuracy of CQLQRDQN(td_weight 0) on the
-last 10% of the Pong labelled transitions, trained on the first 90%.
+"""BC learnability diagnostic (a cleaned copy of the script that ran: the same logic and settings, its inputs now
+arguments): held-out accuracy of CQLQRDQN(td_weight 0) on the last 10% of the Pong labelled transitions, trained
+on the first 90%.
 
-Usage: ``python bc_learnability.py VARIANT STEPS``. VARIANT: ``nature`` (the ICVF's network randomly
+Usage: ``python bc_learnability.py LABELLED.npz VARIANT STEPS OUT.json`` (LABELLED.npz: the Atari experiment's
+``<cache_dir>/data/pong-labelled-*.npz``; ``bc_learnability.json`` here collects the runs). VARIANT: ``nature`` (the ICVF's network randomly
 initialised, as the Atari arms without pre-training use it), ``release`` (its nature_release encoder) or ``sb3``
 (SB3's own QR-DQN CnnPolicy); ``_std``: phi standardised; ``_frozen``: phi frozen; ``_mlp``: a 256-unit hidden
 layer; ``_lr3``: learning rate 1e-3 (else 1e-4). Prints (steps, accuracy, distinct actions predicted, seconds).
@@ -9,10 +11,11 @@ layer; ``_lr3``: learning rate 1e-3 (else 1e-4). Prints (steps, accuracy, distin
 
 from __future__ import annotations
 
-import glob
 import json
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch as th
@@ -34,11 +37,12 @@ class FirstPart:
         return self.rng.integers(0, self.split, size=size)
 
 
-def main(variant: str, steps: int) -> None:
+def main(labelled: str, variant: str, steps: int, out_json: str) -> None:
     th.set_num_threads(1)
-    cfg = AtariConfig.from_yaml("/work/main/zoo_configs/experiments/atari_headroom.yml")
+    root = Path(__file__).resolve().parents[3]
+    cfg = AtariConfig.from_yaml(root / "zoo_configs" / "experiments" / "atari_headroom.yml")
     env = make_eval_env(cfg, "Pong")
-    data = OfflineDataset.from_npz(sorted(glob.glob("/work/run_atari/results/cache/atari/data/pong-labelled-*.npz"))[0])
+    data = OfflineDataset.from_npz(labelled)
     split = int(0.9 * len(data))
     test = data.get(np.arange(split, len(data))[::20])
     kwargs = {"td_weight": 0.0, "cql_alpha": 1.0, "learning_rate": 1e-3 if "lr3" in variant else 1e-4,
@@ -49,7 +53,7 @@ def main(variant: str, steps: int) -> None:
         encoder = "nature_release" if "release" in variant else "nature"
         over = {"encoder": encoder, "augmentation": {"pad": 8, "contrast": 0.1, "brightness": 0.1}, "batch_size": 32,
                 "learning_rate": 1e-4, "goal_mode": "atari"}
-        ckpt = f"/tmp/init_{variant}.pt"
+        ckpt = str(Path(tempfile.mkdtemp()) / f"init_{variant}.pt")
         make_pretrainer("icvf", data.passive(), over, preset="image", seed=100, device="cpu").save(ckpt)
         standardize = None
         if "std" in variant:
@@ -66,9 +70,9 @@ def main(variant: str, steps: int) -> None:
         out.append((model.num_timesteps, float(np.mean(pred == test["actions"])), len(set(pred.tolist())),
                     round(time.time() - t0)))
         print(variant, out[-1], flush=True)
-    with open(f"/tmp/bc_diag_{variant}.json", "w") as f:
+    with open(out_json, "w") as f:
         json.dump(out, f)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]))
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4])
