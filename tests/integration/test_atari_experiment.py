@@ -274,3 +274,9 @@ def test_bc_and_random_frozen_arms(smoke_run: tuple[ax.AtariConfig, Path, dict])
     init = load_pretrainer(ax.arm_checkpoint(cfg, "Pong", "random_frozen", 0), device="cpu").network.encoder
     for a, b in zip(trained.encoder.state_dict().values(), init.state_dict().values(), strict=True):
         assert th.equal(a, b)  # frozen: the encoder is the random initialisation, unchanged
+
+
+def test_an_arm_with_an_unknown_learner_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"learner one of \('cql', 'bc'\)"):
+        ax.register_arm("bc_typo", ax.ArmSpec(None, mode="frozen", learner="bcc"))
+    assert "bc_typo" not in ax.ARMS
