@@ -69,12 +69,11 @@ class DatasetReplayBuffer:
         steps = np.where(mask, idx[:, None] + offsets[None, :], idx[:, None])
         rewards = np.asarray(self.dataset.rewards, dtype=np.float32)[steps] * mask
         batch["rewards"] = (rewards * (self.gamma ** offsets[None, :]).astype(np.float32)).sum(1)
-        last = idx + k - 1
-        later = k > 1
-        if later.any():
-            tail = self.dataset.get(last[later])
-            batch["next_observations"][later] = tail["next_observations"]
-            batch["dones"][later] = tail["dones"]
+        last = (idx + k - 1)[k > 1]
+        if len(last):  # only the frames after the last summed step: no second gather of the observations
+            later = k > 1
+            batch["next_observations"][later] = self.dataset.passive().get(self.dataset.transition_rows[last] + 1)
+            batch["dones"][later] = np.asarray(self.dataset.terminations[last], dtype=np.float32)
         return th.as_tensor((self.gamma ** k).astype(np.float32).reshape(-1, 1), device=self.device)
 
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
