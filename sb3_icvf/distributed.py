@@ -3,8 +3,9 @@
 A pretrainer started by ``torchrun`` reads the process group from torchrun's environment variables
 (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK``, ``MASTER_ADDR``, ``MASTER_PORT``) through
 :func:`init_from_env`; without them (or with ``WORLD_SIZE=1``) nothing is set up and a run is the
-single-process run it always was. Gradients are averaged by ``DistributedDataParallel``; everything
-else (checkpoint broadcast, error agreement, the row exchange of sharded goal sampling) is one
+single-process run it always was. Gradients are averaged by ``DistributedDataParallel`` around the
+method's loss (:class:`DataParallel`, the one mechanism every pretrainer uses); everything else
+(checkpoint broadcast, error agreement, the row exchange of sharded goal sampling) is one
 ``torch.distributed`` collective. Backends: gloo on CPUs, NCCL on GPUs.
 """
 
@@ -21,6 +22,8 @@ import torch as th
 import torch.distributed as dist
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
+
+from sb3_icvf._deprecation import deprecated_names
 
 #: Environment variable holding the process-group timeout in seconds (a hung rank fails the run after it).
 TIMEOUT_ENV = "SB3_ICVF_DIST_TIMEOUT"
@@ -248,8 +251,60 @@ def exchange_rows(send: th.Tensor, send_counts: list[int], recv_counts: list[int
     return recv
 
 
-class ValuesModule(nn.Module):
-    """``network.values`` as a module's forward, so DistributedDataParallel sees the online pass."""
+class _LossModule(nn.Module):
+    """A pretrainer's update loss as the forward of a module that holds the online network, so
+    DistributedDataParallel sees the pass whose gradients it averages."""
+
+    def __init__(self, network: nn.Module, loss: Callable[[tuple[th.Tensor, th.Tensor]], Any]) -> None:
+        super().__init__()
+        self.network = network
+        self._loss = loss  # a bound method (not a module): the loss reads the same network
+
+    def forward(self, obs: th.Tensor, floats: th.Tensor) -> Any:
+        """``loss((obs, floats))``: the loss and its diagnostics."""
+        return self._loss((obs, floats))
+
+
+class DataParallel:
+    """The one distributed mechanism of the pretrainers: DistributedDataParallel around a method's loss.
+
+    Built on the first step of a distributed run: every rank starts from rank 0's online network (DDP's
+    constructor broadcasts it) and target network (broadcast here); calling it runs ``loss((obs, floats))``
+    through DDP's forward, and the backward of its loss all-reduces (averages) the gradients in buckets, so a
+    step of N ranks x b is a step on the global batch N x b and the parameters stay equal on every rank.
+    Every parameter of ``network`` must receive a gradient from the loss (DDP's default; the methods here do).
+
+    :param network: the online network (the optimiser's parameters).
+    :param loss: ``(obs, floats) -> (loss, info)``, e.g. a pretrainer's ``update_loss``.
+    :param device: the network's device (a CUDA device names this rank's GPU).
+    :param target: a target network to start from rank 0's copy too, or None.
+    """
+
+    def __init__(
+        self,
+        network: nn.Module,
+        loss: Callable[[tuple[th.Tensor, th.Tensor]], Any],
+        device: th.device,
+        target: nn.Module | None = None,
+        info: DistInfo | None = None,
+    ) -> None:
+        info = info or current()
+        if target is not None:
+            broadcast_module(target, info=info)
+        ids = [device.index] if device.type == "cuda" and device.index is not None else None
+        self.ddp = DistributedDataParallel(_LossModule(network, loss), device_ids=ids, gradient_as_bucket_view=True)
+
+    def __call__(self, batch: tuple[th.Tensor, th.Tensor]) -> Any:
+        """The loss of ``batch`` through DDP's forward (its backward averages the gradients over ranks)."""
+        return self.ddp(*batch)
+
+    def no_sync(self) -> contextlib.AbstractContextManager:
+        """DDP's ``no_sync``: backward passes inside it skip the all-reduce (to time it, or accumulate)."""
+        return self.ddp.no_sync()
+
+
+class _ValuesModule(nn.Module):
+    """``network.values`` as a module's forward (the ICVF's former DDP wrapper; kept for :class:`_DDPValues`)."""
 
     def __init__(self, network: nn.Module) -> None:
         super().__init__()
@@ -260,13 +315,12 @@ class ValuesModule(nn.Module):
         return self.network.values(sgz)
 
 
-class DDPValues:
-    """Stands in for the online network in the loss: its ``values`` runs through DDP, whose reducer
-    all-reduces (averages) the gradients during backward."""
+class _DDPValues:
+    """Deprecated: the ICVF's former DDP wrapper of ``network.values``; the pretrainers use :class:`DataParallel`."""
 
     def __init__(self, network: nn.Module, device: th.device) -> None:
         ids = [device.index] if device.type == "cuda" and device.index is not None else None
-        self.ddp = DistributedDataParallel(ValuesModule(network), device_ids=ids, gradient_as_bucket_view=True)
+        self.ddp = DistributedDataParallel(_ValuesModule(network), device_ids=ids, gradient_as_bucket_view=True)
 
     def values(self, sgz: th.Tensor) -> th.Tensor:
         """DDP's forward of ``network.values``."""
@@ -292,9 +346,18 @@ def collective_errors(step: int, info: DistInfo) -> Iterator[None]:
         ) from exc
 
 
+# the ICVF-only DDP wrapper, replaced by the one mechanism every method shares -> (the object, its new spelling)
+_DEPRECATED: dict[str, tuple[Any, str]] = {
+    "DDPValues": (_DDPValues, "sb3_icvf.distributed.DataParallel"),
+    "ValuesModule": (_ValuesModule, "sb3_icvf.distributed.DataParallel"),
+}
+
+__getattr__ = deprecated_names("sb3_icvf.distributed", _DEPRECATED)
+
+
 __all__ = [
     "CollectiveError",
-    "DDPValues",
+    "DataParallel",
     "DistInfo",
     "TIMEOUT_ENV",
     "agree",

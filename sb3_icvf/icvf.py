@@ -7,7 +7,6 @@ through SB3's logger, callbacks are SB3 callbacks, checkpoints are atomic and re
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,14 +23,16 @@ from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.data.sharding import ShardedGoalSampler, ShardPlan
 from sb3_icvf.nets import ENCODERS, VARIANTS, build_encoder, build_value_network
 from sb3_icvf.nets.icvf_heads import MonolithicICVF, MultilinearICVF
-from sb3_icvf.pretrainer import Pretrainer, batch_to_device, check_mixed_precision
+from sb3_icvf.pretrain.base import Pretrainer
+from sb3_icvf.pretrain.config import PretrainConfig, check_mixed_precision, coerce_config_numbers
+from sb3_icvf.pretrain.sampling import Draw
 
 METHOD = "icvf"
 _SHARED_STREAM = 2**63  # third seed word of the stream all ranks share (ranks are smaller)
 
 
 @dataclass
-class ICVFConfig:
+class ICVFConfig(PretrainConfig):
     """Every ICVF setting; defaults are the authors' release (state/maze config)."""
 
     encoder: str = "mlp"  # "mlp" (flatten), "nature" (DQN CNN), "impala" or "nature_release"; shared by all heads
@@ -62,16 +63,7 @@ class ICVFConfig:
 
     def __post_init__(self) -> None:
         check_mixed_precision(self.mixed_precision)
-        for f in dataclasses.fields(self):  # YAML reads 1e-3 as a string: coerce numbers, name bad ones
-            value = getattr(self, f.name)
-            if f.type in ("float", "int") and not isinstance(value, bool):
-                try:
-                    number = float(value)
-                    if f.type == "int" and not number.is_integer():
-                        raise ValueError
-                    setattr(self, f.name, number if f.type == "float" else int(number))
-                except (TypeError, ValueError):
-                    raise ValueError(f"config key {f.name!r} must be a {f.type}, got {value!r}") from None
+        coerce_config_numbers(self)  # YAML reads 1e-3 as a string: coerce numbers, name bad ones
         self.hidden_dims = tuple(int(h) for h in self.hidden_dims)
         self.encoder_kwargs = dict(self.encoder_kwargs)
         if self.encoder not in ENCODERS:
@@ -96,23 +88,6 @@ class ICVFConfig:
             self.augmentation = ImageAugmentation.from_dict(dict(self.augmentation)).to_dict()
         else:
             self.augmentation = {}
-
-    @classmethod
-    def field_names(cls) -> list[str]:
-        return [f.name for f in dataclasses.fields(cls)]
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> ICVFConfig:
-        """Build a config, naming any unknown key (a typo must not be silently ignored)."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ValueError(f"unknown ICVF config keys {unknown}; valid keys: {cls.field_names()}")
-        return cls(**values)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["hidden_dims"] = list(self.hidden_dims)
-        return d
 
 
 # The release's two configurations: maze states and x-magical images.
@@ -174,7 +149,7 @@ class ICVF(Pretrainer):
     :param verbose: 1 prints the logger's table to stdout.
     :param log_dir: folder for SB3's csv and tensorboard outputs (None: stdout only).
 
-    The trainer loop (fit, callbacks, logging, checkpoints, resume) is :class:`~sb3_icvf.pretrainer.Pretrainer`'s,
+    The trainer loop (fit, callbacks, logging, checkpoints, resume) is :class:`~sb3_icvf.pretrain.Pretrainer`'s,
     shared with the baseline methods of :mod:`sb3_icvf.baselines`.
 
     With ``config.augmentation`` set (e.g. ``augmentation={"pad": 4, "contrast": 0.1}``; see
@@ -183,9 +158,10 @@ class ICVF(Pretrainer):
     It is part of the config, hence of the checkpoint; ``sample_batch`` and inference are never augmented.
 
     Under ``torchrun`` (a process group initialised, e.g. by :func:`sb3_icvf.distributed.init_from_env`)
-    the online network trains under DistributedDataParallel: ``batch_size`` is the per-rank batch (the
-    global batch is ``world_size x batch_size``; the loss is a batch mean, so the averaged gradient is
-    that of the global batch and the learning rate means what it means in one process). Each rank draws
+    the loss runs through DistributedDataParallel (:class:`sb3_icvf.distributed.DataParallel`, as every
+    method's): ``batch_size`` is the per-rank batch (the global batch is ``world_size x batch_size``; the
+    loss is a batch mean, so the averaged gradient is that of the global batch and the learning rate means
+    what it means in one process). Each rank draws
     its batches from its own stream, seeded by ``(seed, chunk, rank)``; the target follows the same
     Polyak update on every rank. Only rank 0 logs and writes checkpoints; a checkpoint resumes at any
     world size with the same global batch. ``shard=True`` gives each rank a block of whole episodes
@@ -213,7 +189,6 @@ class ICVF(Pretrainer):
         **kwargs: Any,
     ) -> None:
         self.shard = bool(shard)
-        self._ddp: distributed.DDPValues | None = None
         self._sharded: ShardedGoalSampler | None = None
         self._sampler: GoalSampler | None = None
         super().__init__(
@@ -253,7 +228,7 @@ class ICVF(Pretrainer):
         return self._sharded
 
     # ----------------------------------------------------------------- training
-    def _draw_chunk(self, chunk: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    def _draw_chunk(self, chunk: int, n: int) -> Draw:
         """Rows ``[s; s+; s_z; s']`` ``(4, n)``, floats ``r_g, m_g, r_z, m_z`` ``(4, n)`` and (sharded) random rows."""
         rng = np.random.default_rng(self._seed_key(chunk))
         random_rows = None
@@ -286,64 +261,30 @@ class ICVF(Pretrainer):
         out[th.as_tensor(b + recv_pos, device=self.device)] = recv
         return out
 
-    def sample_batch(self, step: int | None = None) -> tuple[th.Tensor, th.Tensor]:
-        """One training batch: packed observations ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks.
-
-        When sharded it is a collective (every rank must call it for the same step).
-        """
-        idx, rewards, random_rows = self._step_chunk(self.num_timesteps if step is None else step)
+    def _gather(self, idx: np.ndarray, random_rows: np.ndarray | None) -> th.Tensor:
+        """Observations of rows ``idx``; when sharded a collective, so ``sample_batch`` (packed observations
+        ``[s; s+; s_z; s']`` and ``(4, B)`` rewards/masks) must be called by every rank for the same step."""
         if random_rows is not None:
-            obs = self._gather_sharded(idx, random_rows)
-        else:
-            obs = batch_to_device(self._require_dataset().get(idx), self.device)
-        obs = preprocess_obs(obs, self.observation_space)
-        return obs, batch_to_device(rewards, self.device)
+            return self._gather_sharded(idx, random_rows)
+        return super()._gather(idx, random_rows)
 
     def loss(self, batch: tuple[th.Tensor, th.Tensor], network: Any = None) -> tuple[th.Tensor, dict[str, th.Tensor]]:
         """:func:`icvf_loss` on a batch ``([s; s+; s_z; s'], rewards)`` (``network``: the online one by default)."""
         obs, rewards = batch
         return icvf_loss(self.network if network is None else network, self.target_network, obs, rewards, self.config)
 
-    def train_step(self) -> dict[str, th.Tensor]:
-        """One gradient step on a fresh (augmented, if configured) batch and the Polyak update of the target.
-
-        As the release, the target moves towards the parameters *before* this step's update
-        (the ones the loss was computed with), so the update happens before ``optimizer.step``.
-        """
-        with distributed.collective_errors(self.num_timesteps, self.dist):
-            obs, rewards = self.sample_batch()
-            obs = self.augment_batch(obs, self.num_timesteps)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss, info = self.loss_backward((obs, rewards))  # under DDP, backward all-reduces (averages)
-        self.update_target()
-        self.optimizer.step()
-        info["loss"] = info.pop("unweighted_loss")
-        return info
-
     def update_loss(self, batch: tuple[th.Tensor, th.Tensor]) -> tuple[th.Tensor, dict[str, th.Tensor]]:
-        """The loss through the online values (DDP's wrapper under torchrun), weighted by the rank's share of
-        transitions when sharded (``info["unweighted_loss"]`` keeps the loss itself, which the logs report)."""
+        """The loss weighted by the rank's share of transitions when sharded (``info["loss"]`` keeps the loss
+        itself, which the logs report)."""
         with self.autocast():
-            loss, info = self.loss(batch, self._online_values())
+            loss, info = self.loss(batch)
         weight = self.sharded_sampler.plan.loss_weight(self.dist.rank) if self.sharding else 1.0
-        info["unweighted_loss"] = loss.detach()
+        info["loss"] = loss.detach()
         return (loss * weight if weight != 1.0 else loss), info
 
-    def _online_values(self) -> MultilinearICVF | MonolithicICVF | distributed.DDPValues:
-        """The online network, or in a distributed run its DDP wrapper (built once: it broadcasts rank 0's weights)."""
-        if not self.dist.enabled:
-            return self.network
-        if self._ddp is None:
-            distributed.broadcast_module(self.target_network, info=self.dist)
-            self._ddp = distributed.DDPValues(self.network, self.device)
-        return self._ddp
-
     def _check_ranks_agree(self) -> None:
-        """Fail on every rank, naming the odd one, when ranks were given different configs or datasets."""
-        distributed.check_same(self.config.to_dict(), "the ICVF config", self.dist)
-        ds = self._require_dataset()
-        shape = (len(ds), ds.num_episodes, tuple(ds.obs_shape), str(ds.observation_space.dtype))
-        distributed.check_same(shape, "the dataset (rows, episodes, observation shape, dtype)", self.dist)
+        """Fail on every rank, naming the odd one, when ranks were given different configs, datasets or shard flags."""
+        super()._check_ranks_agree()
         distributed.check_same(self.shard, "shard", self.dist)
 
     # ----------------------------------------------------------------- inference

@@ -28,7 +28,7 @@ from sb3_icvf.baselines.vip import VIP
 from sb3_icvf.checkpoint import load_checkpoint
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.icvf import ICVF
-from sb3_icvf.pretrainer import Pretrainer
+from sb3_icvf.pretrain.base import Pretrainer
 
 #: method name (as checkpoints record it) -> pretrainer class
 METHODS: dict[str, type[Pretrainer]] = {cls.METHOD: cls for cls in (ICVF, VIP, CPC, CURL, APV)}

@@ -21,7 +21,7 @@ from stable_baselines3.common.preprocessing import is_image_space
 from torch import nn
 
 from sb3_icvf.baselines.base import BaselineConfig, BaselinePretrainer, RepresentationNetwork, mlp
-from sb3_icvf.pretrainer import Batch
+from sb3_icvf.pretrain.base import Batch
 
 
 @dataclass
@@ -44,11 +44,6 @@ class APVConfig(BaselineConfig):
         self.check_range("kl_balance", self.kl_balance, 0.0, 1.0, closed_high=True)
         if self.kl_weight < 0 or self.min_std <= 0:
             raise ValueError(f"kl_weight must be >= 0 and min_std > 0, got {self.kl_weight} and {self.min_std}")
-
-    def to_dict(self) -> dict:
-        d = super().to_dict()
-        d["head_dims"] = list(self.head_dims)
-        return d
 
 
 class ImageDecoder(nn.Module):

@@ -1,14 +1,13 @@
 """What the comparison methods share: a config base, an encoder + phi network, and row samplers.
 
 Every method trains on the same :class:`PassiveDataset` through the ICVF's trainer loop
-(:class:`sb3_icvf.pretrainer.Pretrainer`), with the same encoders (MLP, Nature, IMPALA, the release's Nature
+(:class:`sb3_icvf.pretrain.Pretrainer`), with the same encoders (MLP, Nature, IMPALA, the release's Nature
 convolutions) and a phi MLP on top; phi(encoder(s)) is the representation handed downstream, so the features
 extractor and the regulariser treat every method alike.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -22,11 +21,12 @@ from sb3_icvf.data.augment import ImageAugmentation
 from sb3_icvf.icvf import PRESETS as ICVF_PRESETS
 from sb3_icvf.nets import ENCODERS, build_encoder
 from sb3_icvf.nets.ensemble import EnsembleMLP
-from sb3_icvf.pretrainer import Pretrainer, check_mixed_precision, coerce_config_numbers
+from sb3_icvf.pretrain.base import Pretrainer
+from sb3_icvf.pretrain.config import PretrainConfig, check_mixed_precision, coerce_config_numbers
 
 
 @dataclass
-class BaselineConfig:
+class BaselineConfig(PretrainConfig):
     """Settings every comparison method has (encoder, phi MLP, optimiser, batch, seed, augmentation)."""
 
     METHOD: ClassVar[str] = ""
@@ -71,23 +71,6 @@ class BaselineConfig:
         if not (low < value < high or (closed_high and value == high)):
             bracket = "]" if closed_high else ")"
             raise ValueError(f"{name} must lie in ({low}, {high}{bracket}, got {value}")
-
-    @classmethod
-    def field_names(cls) -> list[str]:
-        return [f.name for f in dataclasses.fields(cls)]
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> BaselineConfig:
-        """Build a config, naming any unknown key (a typo must not be silently ignored)."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ValueError(f"unknown {cls.METHOD} config keys {unknown}; valid keys: {cls.field_names()}")
-        return cls(**values)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["hidden_dims"] = list(self.hidden_dims)
-        return d
 
 
 class RepresentationNetwork(nn.Module):

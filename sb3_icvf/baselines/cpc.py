@@ -18,7 +18,7 @@ import torch.nn.functional as F
 
 from sb3_icvf.baselines.base import BaselineConfig, BaselinePretrainer, RepresentationNetwork
 from sb3_icvf.nets.ensemble import EnsembleMLP
-from sb3_icvf.pretrainer import Batch
+from sb3_icvf.pretrain.base import Batch
 
 
 @dataclass

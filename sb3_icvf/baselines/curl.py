@@ -20,7 +20,7 @@ from torch import nn
 
 from sb3_icvf.baselines.base import BaselineConfig, BaselinePretrainer, RepresentationNetwork
 from sb3_icvf.data.augment import ImageAugmentation
-from sb3_icvf.pretrainer import Batch
+from sb3_icvf.pretrain.base import Batch
 
 
 @dataclass

@@ -18,7 +18,7 @@ import numpy as np
 import torch as th
 
 from sb3_icvf.baselines.base import BaselineConfig, BaselinePretrainer, RepresentationNetwork
-from sb3_icvf.pretrainer import Batch
+from sb3_icvf.pretrain.base import Batch
 
 
 @dataclass

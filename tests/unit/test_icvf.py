@@ -477,10 +477,10 @@ def test_compile_opt_in_matches_eager():
 def test_compile_without_a_compiler_and_cuda_without_a_gpu_are_clear_errors(monkeypatch):
     import torch as th
 
-    from sb3_icvf import pretrainer
+    from sb3_icvf.pretrain import base
 
     ds = PassiveDataset.from_arrays(np.zeros((20, 3), np.float32), np.r_[np.zeros(19, bool), True])
-    monkeypatch.setattr(pretrainer, "find_cxx_compiler", lambda: None)
+    monkeypatch.setattr(base, "find_cxx_compiler", lambda: None)
     with pytest.raises(ValueError, match=r"compile=True\) on CPU needs a C\+\+ compiler"):
         ICVF(ds, hidden_dims=(4,), device="cpu", compile=True)
     ICVF(ds, hidden_dims=(4,), device="cpu")  # without compile nothing is needed
