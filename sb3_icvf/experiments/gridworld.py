@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,12 +21,13 @@ import torch as th
 from envs.gridworld import FOUR_ROOMS, GridLayout, collect_passive, goal_values, hitting_icvf, one_hot
 from sb3_icvf.data.io import write_json
 from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.experiments.framework.config import Sections
 from sb3_icvf.icvf import ICVF
 from sb3_icvf.probes import linear_probe_rel_error, spearman, svd_features
 
 
 @dataclass
-class GridworldConfig:
+class GridworldConfig(Sections):
     """Settings of the gridworld check (defaults: the full run; ``smoke()`` for tests)."""
 
     steps: int = 40_000  # gradient steps per trained variant
@@ -44,6 +46,9 @@ class GridworldConfig:
     plot: bool = True
     #: a second behaviour that pursues no goal, where only the ICVF's intentions can show goal-reaching values
     random_walk: bool = True
+
+    def __post_init__(self) -> None:
+        self.hidden_dims = tuple(int(h) for h in self.hidden_dims)  # (a YAML list)
 
     @classmethod
     def smoke(cls) -> GridworldConfig:
@@ -213,4 +218,20 @@ def run_gridworld(cfg: GridworldConfig, out_dir: str | Path | None = None) -> di
     return results
 
 
-__all__ = ["GridworldConfig", "plot_values", "random_features", "run_gridworld", "train_variant"]
+def run_gridworld_experiment(cfg: GridworldConfig, out: str | Path, log: Callable[[str], None] = print, *,
+                             report_only: bool = False) -> dict[str, Any]:
+    """:func:`run_gridworld` as an experiment: its metrics also as ``out/summary.json``; returns
+    ``{"summary": metrics, "table": the headline numbers}``."""
+    if report_only:
+        raise ValueError("the gridworld check has no report-only mode")
+    results = run_gridworld(cfg, out)
+    write_json(Path(out) / "summary.json", results)
+    head = ("spearman_vzz", "probe_rel_error", "probe_rel_error_svd", "probe_rel_error_random",
+            "probe_rel_error_no_intent")
+    table = "| metric | value |\n|---|---|\n" + "".join(f"| {k} | {results[k]:.3f} |\n" for k in head)
+    log(f"[gridworld] {results['seconds']:.0f} s")
+    return {"summary": results, "table": table}
+
+
+__all__ = ["GridworldConfig", "plot_values", "random_features", "run_gridworld", "run_gridworld_experiment",
+           "train_variant"]

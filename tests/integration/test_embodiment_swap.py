@@ -263,11 +263,11 @@ def test_a_stopped_unit_resumes_from_its_last_evaluation(tmp_path: Path, monkeyp
             raise KeyboardInterrupt
         return real(model, c)
 
-    monkeypatch.setattr(es, "evaluate", stop_after_first)
+    monkeypatch.setattr(es.stages, "evaluate", stop_after_first)
     with pytest.raises(KeyboardInterrupt):
         es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
     assert list((tmp_path / "cache" / "iql").glob("*.zip"))  # the checkpoint of step 20
-    monkeypatch.setattr(es, "evaluate", real)
+    monkeypatch.setattr(es.stages, "evaluate", real)
     result = es.downstream_one(cfg_dict, str(tmp_path / "out"), "icvf_cross", 0)
     assert [r["step"] for r in result["rows"]] == [20, 40]
     # the partial checkpoint is removed once the unit finished; the final model is kept
@@ -471,11 +471,11 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
         return real(model, c)
 
     final_model_path(es.unit_partial(cfg, "icvf_cross", 0)).unlink()
-    monkeypatch.setattr(es, "evaluate", stop_after_first)
+    monkeypatch.setattr(es.stages, "evaluate", stop_after_first)
     with pytest.raises(KeyboardInterrupt):
         es.downstream_one(cfg.to_dict(), str(tmp_path / "again"), "icvf_cross", 0)
     assert es.unit_partial(cfg, "icvf_cross", 0).is_file()
-    monkeypatch.setattr(es, "evaluate", real)
+    monkeypatch.setattr(es.stages, "evaluate", real)
     resumed = es.downstream_one(cfg.to_dict(), str(tmp_path / "again"), "icvf_cross", 0)
     assert [r["step"] for r in resumed["rows"]] == [20, 40] and resumed["algo"] == "cqlsac"
     assert not es.unit_partial(cfg, "icvf_cross", 0).exists()

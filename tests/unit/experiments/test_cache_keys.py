@@ -121,7 +121,7 @@ def test_every_methods_settings_reach_its_pretraining(tmp_path: Path, monkeypatc
     seen = _capture(monkeypatch)
     settings = {"learning_rate": 1.23e-4, "batch_size": 16}
     # the embodiment swap
-    monkeypatch.setattr(es, "passive_frames", lambda cfg, bodies: None)
+    monkeypatch.setattr(es.stages, "passive_frames", lambda cfg, bodies: None)
     cfg = swap_cfg(tmp_path, methods={method: settings})
     with pytest.raises(_Captured):
         es.pretrain_one(cfg.to_dict(), f"{method}_cross", 0)
@@ -130,7 +130,7 @@ def test_every_methods_settings_reach_its_pretraining(tmp_path: Path, monkeypatc
         def passive(self) -> None:
             return None
 
-    monkeypatch.setattr(mx, "load_dataset", lambda cfg, name: _Data())
+    monkeypatch.setattr(mx.stages, "load_dataset", lambda cfg, name: _Data())
     mcfg = mx.MazeConfig.from_yaml(CONFIGS / "antmaze_smoke.yml")
     mcfg = mx.MazeConfig.from_dict({**mcfg.to_dict(), "cache_dir": str(tmp_path), "arms": ["none", method],
                                     "pretrain": {**mcfg.to_dict()["pretrain"], "methods": {method: settings}}})
@@ -182,7 +182,7 @@ def test_a_finished_unit_of_an_old_key_is_recomputed_with_a_line(tmp_path: Path,
     path = es.unit_path(out, "none", 0)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"key": "0123456789ab"}))
-    monkeypatch.setattr(es, "make_env", lambda data: (_ for _ in ()).throw(_Captured()))
+    monkeypatch.setattr(es.stages, "make_env", lambda data: (_ for _ in ()).throw(_Captured()))
     with pytest.raises(_Captured):
         es.downstream_one(cfg.to_dict(), str(out), "none", 0)
     assert "none-s0.json was made under key 0123456789ab" in capsys.readouterr().out

@@ -155,4 +155,11 @@ def run_sanity(cfg: SanityConfig, out: str | Path | None = None) -> dict[str, fl
     return results
 
 
-__all__ = ["Policy", "SanityConfig", "cartpole_controller", "collect", "pendulum_controller", "run_sanity"]
+__all__ = [
+    "Policy",
+    "SanityConfig",
+    "cartpole_controller",
+    "collect",
+    "pendulum_controller",
+    "run_sanity",
+]

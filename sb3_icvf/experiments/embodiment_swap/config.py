@@ -1,0 +1,208 @@
+"""The embodiment swap's config: the data (per body: expert and suboptimal frames), the downstream learner
+and its evaluation, and the whole experiment (:class:`SwapConfig`), checked when it loads."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sb3_icvf.experiments.embodiment_swap.arms import (
+    ALGOS,
+    ARM_SETTING_KEYS,
+    ARMS,
+    CQLSAC_SET_BY_EXPERIMENT,
+    EMBODIMENTS,
+    MODES,
+    PLACEMENTS,
+    pretrains,
+    unit_algo,
+)
+from sb3_icvf.experiments.framework.config import PretrainConfig, Sections, check_arm_settings, choice
+
+
+@dataclass
+class DataConfig:
+    """Per embodiment: ``frames`` transitions, ``expert_fraction`` from the expert, the rest suboptimal."""
+
+    obs: str = "State"
+    variant: str = "TestLayout"
+    state_layout: str = "shared"
+    render_size: int = 64
+    frames: int = 150_000
+    expert_fraction: float = 1.0 / 3.0
+    #: expert policy per embodiment ("reactive" needs Gripper/Shortstick; the rest use the planner)
+    experts: dict = field(default_factory=lambda: {"Gripper": "reactive"})
+    noise_std: float = 0.3
+    pause_prob: float = 0.1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        from envs.sweep.ids import OBS_TYPES, STATE_LAYOUTS, VARIANTS
+
+        choice(self.obs, OBS_TYPES, "obs")
+        choice(self.variant, VARIANTS, "variant")
+        choice(self.state_layout, STATE_LAYOUTS, "state_layout")
+        if not 0.0 < float(self.expert_fraction) <= 1.0:
+            raise ValueError(f"expert_fraction must lie in (0, 1], got {self.expert_fraction}")
+        if int(self.frames) <= 0:
+            raise ValueError(f"frames must be positive, got {self.frames}")
+        for body, name in self.experts.items():
+            choice(body, EMBODIMENTS, "embodiment in data.experts")
+            choice(name, ("expert", "reactive"), f"expert for {body}")
+
+
+@dataclass
+class DownstreamConfig:
+    """The offline learner's data, settings and evaluation."""
+
+    transitions: int = 10_000
+    steps: int = 20_000
+    eval_interval: int = 5_000
+    eval_episodes: int = 50
+    eval_seed: int = 10_000_000
+    mode: str = "regularised"
+    placement: str = "shared"
+    alpha: float = 10.0
+    net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf
+    iql: dict = field(default_factory=dict)  # IQL keyword arguments (expectile, temperature, ...)
+    #: per-arm overrides of mode / placement / alpha / steps, e.g. {icvf_cross: {mode: frozen}}
+    arm_settings: dict = field(default_factory=dict)
+    #: the offline learner of the iql and rlv arms: "iql" or "cqlsac" (the bc arms are IQL's actor either way)
+    algo: str = "iql"
+    cqlsac: dict = field(default_factory=dict)  # CQLSAC keyword arguments (cql_alpha, ...) with algo cqlsac
+
+    def __post_init__(self) -> None:
+        choice(self.mode, MODES, "mode")
+        choice(self.algo, list(ALGOS), "downstream.algo")
+        choice(self.placement, PLACEMENTS, "placement")
+        _check_placement(self.algo, self.placement, "downstream.placement")
+        check_arm_settings(self.arm_settings, ARM_SETTING_KEYS, {"mode": MODES, "placement": PLACEMENTS})
+        for arm, over in self.arm_settings.items():
+            if not isinstance(over.get("raw_state", False), bool):
+                raise ValueError(f"raw_state of {arm} must be true or false, got {over['raw_state']!r}")
+            if "placement" in over:
+                _check_placement(self.algo, over["placement"], f"the placement of arm {arm}")
+        if self.eval_interval <= 0 or self.steps <= 0:
+            raise ValueError("steps and eval_interval must be positive")
+        if not isinstance(self.iql, dict) or not isinstance(self.cqlsac, dict):
+            raise ValueError("downstream.iql and downstream.cqlsac must be mappings of keyword arguments")
+        if self.algo == "cqlsac" or self.cqlsac:  # (with algo iql the section is unused, and out of the keys)
+            _check_cqlsac(self)
+
+
+def _check_placement(algo: str, placement: str, what: str) -> None:
+    """A ValueError when ``algo`` has no such placement of phi, naming the ones it has."""
+    if placement not in ALGOS[algo]:
+        raise ValueError(f"{what} is {placement!r}, which downstream.algo {algo!r} does not support (CQLSAC has no "
+                         f"V to hold phi alone); valid placements for {algo}: {', '.join(ALGOS[algo])}")
+
+
+def _check_cqlsac(cfg: DownstreamConfig) -> None:
+    """Errors at config load, not mid-run: CQLSAC keywords it does not take, those the experiment sets, bad
+    values (a CQLSAC built on a stand-in env, the global RNG untouched) and a net_arch dict without pi or qf."""
+    import inspect
+
+    from sb3_icvf.algos import CQLSAC
+
+    taken = sorted(set(cfg.cqlsac) & set(CQLSAC_SET_BY_EXPERIMENT))
+    if taken:
+        raise ValueError(f"downstream.cqlsac sets {taken}, which the experiment sets itself")
+    valid = [n for n in inspect.signature(CQLSAC.__init__).parameters if n not in ("self", *CQLSAC_SET_BY_EXPERIMENT)]
+    unknown = sorted(set(cfg.cqlsac) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown downstream.cqlsac keys {unknown}: CQLSAC does not take them; valid: {valid}")
+    if cfg.algo == "cqlsac" and isinstance(cfg.net_arch, dict) and not {"pi", "qf"} <= set(cfg.net_arch):
+        raise ValueError(f"downstream.net_arch for cqlsac needs keys pi and qf (actor, critics), got {sorted(cfg.net_arch)}")
+    _stand_in_cqlsac(cfg.cqlsac)
+
+
+def _stand_in_cqlsac(kwargs: dict[str, Any]) -> None:
+    """Build a tiny CQLSAC with ``kwargs`` on a stand-in Box env (never stepped): its own checks of their values
+    then fail here, as a ValueError naming the section, with torch's global RNG as it was."""
+    import gymnasium as gym
+    import torch as th
+
+    from sb3_icvf.algos import CQLSAC
+
+    class _BoxEnv(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    with th.random.fork_rng(devices=[]):
+        try:
+            CQLSAC("MlpPolicy", _BoxEnv(), policy_kwargs={"net_arch": [2]}, device="cpu", **kwargs)
+        except (TypeError, ValueError, AssertionError) as err:
+            raise ValueError(f"downstream.cqlsac {kwargs}: {err}") from None
+
+
+@dataclass
+class SwapConfig(Sections):
+    """The whole experiment; read from YAML with :meth:`from_yaml` (unknown keys are errors)."""
+
+    SECTIONS = {"data": DataConfig, "pretrain": PretrainConfig, "downstream": DownstreamConfig}
+
+    name: str = "embodiment_swap"
+    seeds: list = field(default_factory=lambda: [0, 1, 2])
+    arms: list = field(default_factory=lambda: ["none", "icvf_same", "icvf_cross", "oracle", "bc_expert"])
+    data: DataConfig = field(default_factory=DataConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
+    cache_dir: str = "results/cache/embodiment_swap"
+    workers: int = 1
+    probe_episodes: int = 500  # Gripper episodes (evenly spread) of the linear probes, a fifth held out
+
+    def __post_init__(self) -> None:
+        for arm in self.arms:
+            choice(arm, list(ARMS), "arm")
+        if not self.seeds:
+            raise ValueError("seeds must name at least one seed")
+        self.pretrain.check_methods({ARMS[a].method for a in self.arms if pretrains(a)})
+        raw = sorted(a for a, over in self.downstream.arm_settings.items() if over.get("raw_state"))
+        if raw and self.data.obs != "State":  # at load time, not after collection and pre-training
+            raise ValueError(f"raw_state of {raw} needs State observations ([s, phi(s)]); data.obs is {self.data.obs!r}")
+        iql = sorted(a for a in self.arms if unit_algo(self.downstream, a) == "iql")
+        arch = self.downstream.net_arch
+        if iql and isinstance(arch, dict) and set(arch) != {"pi", "qf", "vf"}:
+            raise ValueError(f"downstream.net_arch of the IQL units (arms {iql}) needs keys pi, qf and vf, "
+                             f"got {sorted(arch)}")
+        if self.data.obs == "Pixels":
+            self._check_frame_size()
+
+    def _check_frame_size(self) -> None:
+        """Each encoder the arms use (each pre-training method's, and the downstream Nature CNN of the arms
+        without a representation) built on a zero frame of ``data.render_size``: a frame too small for one is
+        an error at load, not after collection. Torch's global RNG is left as it was."""
+        import gymnasium as gym
+        import torch as th
+        from stable_baselines3.common.torch_layers import NatureCNN
+
+        from sb3_icvf.baselines import method_class
+        from sb3_icvf.nets.encoders import build_encoder
+
+        size = int(self.data.render_size)
+        space = gym.spaces.Box(0, 255, (3, size, size), np.uint8)
+        encoders: dict[str, Callable[[], Any]] = {}
+        for method in sorted({ARMS[a].method for a in self.arms if pretrains(a)}):
+            conf = method_class(method).resolve_config(self.pretrain.method_settings(method), preset=self.pretrain.preset)
+            encoders[f"pre-training encoder {conf.encoder!r} of method {method!r}"] = (
+                lambda c=conf: build_encoder(c.encoder, space, **c.encoder_kwargs))
+        scratch = sorted(a for a in self.arms if not pretrains(a))
+        if scratch:
+            encoders[f"the downstream Nature CNN of arms {scratch}"] = lambda: NatureCNN(space)
+        for what, build in encoders.items():
+            with th.random.fork_rng(devices=[]):
+                try:
+                    build()
+                except (RuntimeError, ValueError) as err:
+                    raise ValueError(f"data.render_size {size}: {what} does not fit {size}x{size} frames ({err}); "
+                                     "use larger frames or another encoder") from None
+
+
+__all__ = [
+    "DataConfig",
+    "DownstreamConfig",
+    "SwapConfig",
+]

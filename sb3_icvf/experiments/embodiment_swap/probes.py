@@ -1,0 +1,241 @@
+"""The embodiment swap's probes of the representations and the trained units: ridge probes of the Gripper
+data's returns and state slots, the value-head probe (can V's head read the value from a frozen phi?), the
+trained-unit probe (V against returns, advantage weights) and V(s, z, z) along an expert episode."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.experiments.embodiment_swap.arms import ARMS, TARGET, unit_algo
+from sb3_icvf.experiments.embodiment_swap.config import SwapConfig
+from sb3_icvf.experiments.embodiment_swap.stages import labelled_data, load_embodiment, make_env, unit_partial
+from sb3_icvf.experiments.framework.report import plot_vzz_panels, ridge_r2
+from sb3_icvf.experiments.framework.units import final_model_path
+
+
+def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
+    """Monte-Carlo discounted return from each transition to its episode's end."""
+    rewards, ends = data.rewards, data.terminations | data.truncations
+    out = np.zeros(len(rewards))
+    acc = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = rewards[t] + gamma * acc * (0.0 if ends[t] else 1.0)
+        out[t] = acc
+    return out
+
+
+def _probe_rows(cfg: SwapConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """The probes' Gripper rows: about ``probe_episodes`` whole episodes, evenly spaced, every fifth held out.
+    Returns the data set, the kept rows, their held-out mask and their observations."""
+    _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
+    ep = np.cumsum(np.r_[0, (mixed.terminations | mixed.truncations)[:-1]])
+    every = max(1, (int(ep[-1]) + 1) // max(1, cfg.probe_episodes))  # about probe_episodes episodes, evenly
+    keep = np.flatnonzero(ep % every == 0)
+    test = (ep[keep] // every) % 5 == 0  # every fifth kept episode is held out
+    return mixed, keep, test, mixed.get(keep)["observations"]
+
+
+def _random_init_features(ckpts: dict[str, str], space: Any, raw: np.ndarray) -> np.ndarray:
+    """phi(s) of an untrained network shaped like the first checkpoint's (icvf_cross's when there is one)."""
+    from sb3_icvf.baselines import load_pretrainer
+
+    ref = load_pretrainer(ckpts.get("icvf_cross", next(iter(ckpts.values()))), device="cpu")
+    rand = type(ref)(None, ref.config, observation_space=space, seed=12345, device="cpu")
+    return rand.representation(raw)
+
+
+def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
+    """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
+
+    from sb3_icvf.baselines import load_pretrainer
+
+    mixed, keep, test, raw = _probe_rows(cfg)
+    targets = {"return": discounted_returns(mixed, 0.99)[keep]}
+    if cfg.data.obs == "State":  # the shared layout's slots (see SweepToTopEnv): what a policy must read
+        obs = raw.astype(np.float64)  # (frames are never copied to float: only State rows are)
+        targets["debris_to_goal"] = obs[:, 13:16].sum(1)
+        targets["robot_xy"] = obs[:, 0:2]
+        targets["heading"] = obs[:, 8:10]
+        targets["debris_xy"] = obs[:, 2:8]
+    feats: dict[str, np.ndarray] = {}
+    if cfg.data.obs == "State":
+        feats["raw_state"] = obs
+    if ckpts:
+        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
+    for arm, path in ckpts.items():
+        feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
+    out: dict[str, float] = {}
+    for fname, x in feats.items():  # R^2 per target column, averaged over columns
+        for tname, r2 in ridge_r2(x, targets, test, lam=1.0).items():
+            out[f"{fname}_{tname}_r2"] = r2
+    return out
+
+
+def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | None = None,
+                     end_to_end: bool = False) -> dict[str, float]:
+    """Can V's head read the value from a frozen phi in IQL's budget? An MLP shaped like V's head (its
+    ``net_arch`` ``vf``), trained with IQL's learning rate for IQL's step count on the Gripper data's discounted
+    returns, from each representation at its own scale and standardised; with phi's scale (mean |phi|) and
+    per-feature spread (mean std over states). A ridge probe standardises, so it cannot see a phi whose
+    small scale slows the head that IQL trains on it. ``end_to_end`` (Pixels) adds ``cnn_end_to_end``: a Nature
+    CNN trained with the head, as the from-scratch arm's V is, and ``{arm}_finetuned``: each phi trained with it."""
+    from sb3_icvf.baselines import load_pretrainer
+    from sb3_icvf.probes import mlp_probe_r2
+
+    if end_to_end and cfg.data.obs != "Pixels":
+        raise ValueError(f"end_to_end trains a CNN on frames: it needs data.obs Pixels, got {cfg.data.obs!r}")
+    mixed, keep, test, raw = _probe_rows(cfg)
+    returns = discounted_returns(mixed, 0.99)[keep]
+    feats: dict[str, np.ndarray] = {}
+    if cfg.data.obs == "State":
+        feats["raw_state"] = raw.astype(np.float32)
+    if ckpts:
+        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
+    for arm, path in ckpts.items():
+        feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
+    arch = cfg.downstream.net_arch
+    hidden = tuple(int(h) for h in (arch["vf"] if isinstance(arch, dict) else arch))
+    lr = float(cfg.downstream.iql.get("learning_rate", 3e-4))
+    n = int(steps if steps is not None else cfg.downstream.steps)
+    out: dict[str, float] = {}
+    for name, x in feats.items():
+        x = np.asarray(x, dtype=np.float32)
+        out[f"{name}_abs_mean"] = float(np.abs(x).mean())
+        out[f"{name}_feature_std"] = float(x.std(0).mean())
+        for std in (False, True):
+            key = f"{name}_mlp_return_r2" + ("_standardised" if std else "")
+            out[key] = mlp_probe_r2(x, returns, test, hidden=hidden, steps=n, lr=lr, standardize=std)
+    if end_to_end:
+        import torch as th
+        from stable_baselines3.common.torch_layers import NatureCNN
+
+        th.manual_seed(0)
+        cnn = NatureCNN(mixed.observation_space, features_dim=512)
+        out["cnn_end_to_end_mlp_return_r2"] = mlp_probe_r2(raw, returns, test, hidden=hidden, steps=n, lr=lr,
+                                                           encoder=cnn)
+        from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+        for arm, path in ckpts.items():  # the same, from the pre-trained CNN and phi: finetuned with the head
+            ext = PretrainedFeaturesExtractor(mixed.observation_space, path, freeze=False)
+            out[f"{arm}_finetuned_mlp_return_r2"] = mlp_probe_r2(raw, returns, test, hidden=hidden, steps=n, lr=lr,
+                                                                 encoder=ext)
+    out["steps"], out["rows"] = float(n), float(len(keep))
+    return out
+
+
+def _finished_iql(cfg: SwapConfig, arm: str, seed: int) -> Any:
+    """A finished IQL unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
+    from sb3_icvf.algos import IQL
+
+    if arm not in ARMS or ARMS[arm].learner == "bc":
+        raise ValueError(f"trained_unit_probe reads an IQL unit; {arm!r} is not one (arms: {sorted(ARMS)})")
+    if unit_algo(cfg.downstream, arm) != "iql":
+        raise ValueError(f"trained_unit_probe reads an IQL unit's V and advantage weights; {arm!r} is a "
+                         f"{unit_algo(cfg.downstream, arm)} unit here (downstream.algo), which has neither")
+    final = final_model_path(unit_partial(cfg, arm, seed))
+    if not final.is_file():
+        raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
+                                "run the experiment first")
+    env = make_env(cfg.data)
+    model = IQL.load(final, env=env, device="cpu")
+    env.close()
+    model.policy.set_training_mode(False)
+    return model
+
+
+def _batched(policy: Any, fn: Callable[..., Any], obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+    """``fn`` of a policy's heads over ``obs`` (and ``actions``) in chunks of 512, without gradients."""
+    import torch as th
+
+    out = []
+    with th.no_grad():
+        for i in range(0, len(obs), 512):
+            args = [policy.obs_to_tensor(obs[i : i + 512])[0]]
+            if actions is not None:
+                args.append(th.as_tensor(actions[i : i + 512]))
+            out.append(fn(*args).numpy())
+    return np.concatenate(out)
+
+
+def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096,
+                       against: str | None = None) -> dict[str, float]:
+    """What a finished IQL unit learned: how its V(s) tracks the Gripper data's held-out discounted returns
+    (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
+    weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). With
+    ``against`` (another arm), ``actor_gap``: the mean |action difference| of the two arms' actors (same seed)
+    on the held-out frames, left out where that arm has no kept model. It reads the units' kept models: the
+    experiment must have run them. A CQLSAC unit (``downstream.algo: cqlsac``) has no V: it is refused (ValueError)."""
+    from sb3_icvf.probes import advantage_weight_stats
+
+    model = _finished_iql(cfg, arm, seed)
+    policy = model.policy
+    mixed, keep, test, raw = _probe_rows(cfg)
+    returns = discounted_returns(mixed, model.gamma)[keep][test]
+    v = _batched(policy, policy.value, raw[test])
+    data = labelled_data(cfg, arm, seed, mixed=mixed)
+    idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False))
+    batch = data.get(idx)
+    obs, act = batch["observations"], batch["actions"].astype(np.float32)
+    q = _batched(policy, lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
+    adv = q - _batched(policy, policy.value, obs)
+    frames = data.passive()  # load_embodiment puts the expert's data first: does the weighting prefer it?
+    expert = None
+    if frames.sources is not None and len(frames.source_names or ()) > 1:
+        expert = frames.sources[data.transition_rows[idx]] == 0
+    r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 0 else 0.0
+    stats = advantage_weight_stats(adv, model.temperature, model.max_weight, marked=expert)
+    if expert is not None:
+        stats["expert_share"] = stats.pop("marked_share")
+        stats["expert_weight_share"] = stats.pop("marked_weight_share")
+    if against is not None and against != arm:
+        try:
+            other = _finished_iql(cfg, against, seed).policy
+        except FileNotFoundError:  # the reference unit has no kept model: the rest still says something
+            other = None
+        if other is not None:
+            gap = _batched(policy, policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test])
+            stats["actor_gap"] = float(np.abs(gap).mean())
+    return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
+
+
+def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
+    """V(s_t, z, z) along one expert Gripper episode for a few intentions z, one panel per ICVF arm."""
+    from envs.sweep.experts import ReactiveExpert, SweepExpert
+    from sb3_icvf.icvf import ICVF
+
+    env = make_env(cfg.data)
+    obs, _ = env.reset(seed=cfg.downstream.eval_seed - 1)
+    expert = ReactiveExpert(env) if cfg.data.experts.get(TARGET) == "reactive" else SweepExpert(env)
+    frames, scores, done = [obs], [0.0], False
+    while not done:
+        obs, _, term, trunc, info = env.step(expert(obs))
+        frames.append(obs)
+        scores.append(info["eval_score"])
+        done = term or trunc
+    env.close()
+    traj = np.stack(frames)
+    if traj.ndim == 4:  # HWC frames from the env; the networks read CHW
+        traj = np.ascontiguousarray(traj.transpose(0, 3, 1, 2))
+    picks = sorted({len(traj) // 3, 2 * len(traj) // 3, len(traj) - 1})
+
+    def episode_score(ax: Any) -> None:
+        ax.plot(scores, color="k")
+        ax.set_title("episode eval_score")
+        ax.set_xlabel("t")
+
+    panels = [(f"{arm}: V(s_t, z, z)", ICVF.load(ckpt, device="cpu"), traj, picks) for arm, ckpt in ckpts.items()]
+    plot_vzz_panels(panels, path, xlabel="t", width=4.2, height=3.2, extra=episode_score, legend=7)
+
+
+__all__ = [
+    "discounted_returns",
+    "plot_vzz",
+    "run_probes",
+    "trained_unit_probe",
+    "value_head_probe",
+]

@@ -1,0 +1,68 @@
+"""What did each finished IQL unit of an embodiment-swap run learn? Per (arm, seed): how its V tracks the
+Gripper data's held-out returns, and the advantage weights its actor trained with (share clipped, effective
+sample size); see ``embodiment_swap.trained_unit_probe``. Usage:
+``sb3-icvf probe trained_unit --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
+[--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--json PATH] [--set KEY=VALUE]``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sb3_icvf.experiments.probes import add_config_arguments, config_path, load_experiment_config
+
+SUMMARY = "embodiment swap: how each finished IQL unit's V tracks the returns, and its actor's advantage weights"
+COLUMNS = ("v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
+           "ess_fraction", "expert_share", "expert_weight_share", "actor_gap")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config_arguments(parser, "embodiment-swap YAML whose units have run")
+    parser.add_argument("--arms", nargs="+", default=None, help="arms to read (default: the config's IQL arms)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="seeds (default: the config's)")
+    parser.add_argument("--rows", type=int, default=4096, help="labelled rows for the advantage statistics")
+    parser.add_argument("--against", default=None, help="an arm whose actor each unit's is compared with (same seed)")
+    parser.add_argument("--json", default=None, help="also write the values here")
+
+
+def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, dict[str, float]]:
+    from sb3_icvf.data.io import write_json
+    from sb3_icvf.experiments import embodiment_swap as es
+
+    path = config_path(args.config, parser)
+    if args.rows <= 0:
+        parser.error(f"--rows must be positive, got {args.rows}")
+    try:
+        cfg = load_experiment_config(es.SwapConfig, path, args.set)
+    except ValueError as err:
+        parser.error(str(err))
+    arms = args.arms or [a for a in cfg.arms if es.ARMS[a].learner != "bc"]
+    unknown = sorted(set(arms) - set(es.ARMS))
+    if unknown:
+        parser.error(f"unknown arms {unknown}; valid: {sorted(es.ARMS)}")
+    if args.against is not None and args.against not in es.ARMS:
+        parser.error(f"unknown --against arm {args.against!r}; valid: {sorted(es.ARMS)}")
+    values: dict[str, dict[str, float]] = {}
+    missing: list[str] = []
+    for arm in arms:
+        for seed in args.seeds or cfg.seeds:
+            try:
+                values[f"{arm}-s{seed}"] = es.trained_unit_probe(cfg, arm, seed, rows=args.rows, against=args.against)
+            except FileNotFoundError:  # not run, or run before finished models were kept
+                missing.append(f"{arm}-s{seed}")
+            except ValueError as err:
+                parser.error(str(err))
+    if missing:
+        print(f"no finished model for {missing} in {cfg.cache_dir}/iql (not run with this config and code)")
+    if not values:
+        parser.error("none of the requested units has a finished model; run the experiment first")
+    print(f"{cfg.name}: trained IQL units (V against held-out returns; actor weights on {args.rows} labelled rows)")
+    print("| unit | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
+    for unit, v in values.items():
+        print(f"| {unit} | " + " | ".join(f"{v[c]:.3f}" if c in v else "-" for c in COLUMNS) + " |")
+    if args.json:
+        write_json(Path(args.json), values)
+    return values
+
+
+__all__ = ["COLUMNS", "SUMMARY", "add_arguments", "run"]
