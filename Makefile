@@ -4,21 +4,21 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo gridworld test test-fast bench lint clean
+.PHONY: demo gridworld test test-fast bench lint docs clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -d $(VENV) || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e ".[dev,minari,sweep,atari,maze,zoo]"
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[dev,minari,sweep,atari,maze,zoo,docs]"
 	touch $(STAMP)
 
 # the main job on its small embedded default: the embodiment swap's smoke config (table printed, plots written)
 demo: $(STAMP)
-	$(BIN)/python scripts/embodiment_swap.py --config zoo_configs/experiments/embodiment_swap_smoke.yml
+	$(BIN)/sb3-icvf experiment run embodiment_swap --config embodiment_swap_smoke
 	@echo "make demo: smoke sizes (a few hundred steps per arm), so these scores are noise, not results; the full runs' tables and plots are in docs/results/<name>/, e.g. docs/results/embodiment_swap_state/ (table.md, final_scores.png)"
 
 gridworld: $(STAMP)
-	$(BIN)/python scripts/gridworld_icvf.py --out results/gridworld
+	$(BIN)/sb3-icvf experiment run gridworld --out results/gridworld
 
 # every test (unit and integration), the 15 slowest named at the end
 test: $(STAMP)
@@ -33,6 +33,11 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# the documentation (Sphinx + MyST), warnings as errors and every reference checked, into docs/_build/html;
+# the pages under docs/experiments/ and docs/api/ come from docs/make_pages.py (a test checks they are current)
+docs: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/sphinx-build -W -n --keep-going -b html docs docs/_build/html
 
 clean:
 	rm -rf $(VENV) results

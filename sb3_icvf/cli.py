@@ -1,6 +1,16 @@
-"""The ``sb3-icvf`` command line: ``pretrain`` an ICVF on a local dataset (also under torchrun), ``convert`` a
-dataset to a memory-mapped .npy folder, run the ``gridworld`` check,
-``collect`` SweepToTop, Atari or PointMaze data, turn local game ``videos`` into passive data."""
+"""The ``sb3-icvf`` command line, one command per job:
+
+    sb3-icvf pretrain                      pre-train an ICVF (or a comparison method) on a local dataset (also
+                                           under torchrun)
+    sb3-icvf convert                       a dataset -> a memory-mapped .npy folder
+    sb3-icvf collect FAMILY                make a dataset: sweep, atari, maze (a scripted policy), videos (local
+                                           game videos -> passive data)
+    sb3-icvf experiment list|run|report    the paper's experiments, by name, on a config (--set KEY=VALUE)
+    sb3-icvf probe list|KIND               probes of a run's representations and units
+
+``python -m sb3_icvf.zoo`` is the rl-baselines3-zoo entry (rl_zoo3's own verbs: train, enjoy, ...).
+Bad input is one line on stderr and exit status 2.
+"""
 
 from __future__ import annotations
 
@@ -18,9 +28,12 @@ SET_EXAMPLE = "--set hidden_dims=[64,64] --set learning_rate=3e-4"
 SET_SYNTAX = f"each --set is one KEY=VALUE, the value read as YAML (e.g. {SET_EXAMPLE}; lists in brackets, no spaces)"
 
 
-def _parse_value(text: str) -> Any:
-    """``key=value`` overrides are YAML scalars/lists (``hidden_dims=[64,16]``, ``lr=1e-3``)."""
-    return yaml.safe_load(text)
+def _parse_value(key: str, text: str) -> Any:
+    """The YAML value of one ``--set key=text`` (``hidden_dims=[64,16]``, ``lr=1e-3``), read by the experiments'
+    own ``--set`` parser (:func:`sb3_icvf.experiments.framework.config.apply_overrides`): one syntax everywhere."""
+    from sb3_icvf.experiments.framework.config import apply_overrides
+
+    return apply_overrides({}, [f"{key}={text}"])[key]
 
 
 def _config_label(cls: type) -> str:
@@ -31,9 +44,10 @@ def _config_label(cls: type) -> str:
 def _set_value(item: str, key: str, text: str, kind: str) -> Any:
     """The value of one ``--set key=text`` for a config field of type ``kind``; a bad one names the key."""
     try:
-        value = _parse_value(text)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or type(exc).__name__
+        value = _parse_value(key, text)
+    except ValueError as exc:
+        cause = exc.__context__ if isinstance(exc.__context__, yaml.YAMLError) else exc
+        problem = getattr(cause, "problem", None) or type(cause).__name__
         raise ValueError(f"--set {item}: the value of {key} does not parse as YAML ({problem}); {SET_SYNTAX}") from None
     if kind == "str":  # YAML reads no / on / 1 as other types; a string field takes the text itself
         return value if isinstance(value, str) else text.strip()
@@ -262,15 +276,174 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+EXPERIMENT_CONFIGS = Path("zoo_configs") / "experiments"
+
+
+def experiment_config_dirs() -> list[Path]:
+    """Where a bare config name is looked up, in order: ``zoo_configs/experiments/`` of the working folder and of
+    the source checkout the package runs from, then the configs packaged with :mod:`sb3_icvf.experiments`."""
+    import importlib.resources
+
+    import sb3_icvf
+
+    dirs = [Path.cwd() / EXPERIMENT_CONFIGS, Path(sb3_icvf.__file__).resolve().parents[1] / EXPERIMENT_CONFIGS]
+    packaged = importlib.resources.files("sb3_icvf.experiments") / "configs"
+    if isinstance(packaged, Path):
+        dirs.append(packaged)
+    out: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in [o.resolve() for o in out]:
+            out.append(d)
+    return out
+
+
+def resolve_experiment_config(name: str) -> Path:
+    """The config file ``name``: a path, else a bare name (``.yml`` optional) under :func:`experiment_config_dirs`."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    if path.name == name:  # a bare name
+        for d in experiment_config_dirs():
+            for candidate in (name, f"{name}.yml", f"{name}.yaml"):
+                if (d / candidate).is_file():
+                    return d / candidate
+    where = ", ".join(str(d) for d in experiment_config_dirs()) or str(EXPERIMENT_CONFIGS)
+    raise FileNotFoundError(f"config {name} not found (a path, or a name under {where}); "
+                            "sb3-icvf experiment list names each experiment's configs")
+
+
+def experiment_configs() -> dict[str, list[str]]:
+    """The config names (file stems) under :func:`experiment_config_dirs`, by the experiment whose config
+    class reads them (a file no experiment reads is left out)."""
+    import yaml
+
+    from sb3_icvf.experiments import EXPERIMENTS
+
+    found: dict[str, list[str]] = {name: [] for name in EXPERIMENTS}
+    seen: set[str] = set()
+    for d in experiment_config_dirs():
+        for path in sorted([*d.glob("*.yml"), *d.glob("*.yaml")]):
+            if path.stem in seen:
+                continue
+            seen.add(path.stem)
+            try:
+                values = yaml.safe_load(path.read_text()) or {}
+            except yaml.YAMLError:
+                continue
+            readers = [name for name, exp in EXPERIMENTS.items() if _reads(exp, values)]
+            if len(readers) > 1:  # several accept it: the experiment its name starts with
+                readers = [n for n in readers if path.stem.startswith(n)] or readers
+            for name in readers:
+                found[name].append(path.stem)
+    return found
+
+
+def _reads(experiment: Any, values: Any) -> bool:
+    """Whether ``experiment``'s config class accepts the mapping ``values``."""
+    import copy
+
+    if not isinstance(values, dict):
+        return False
+    try:
+        experiment.config_cls.from_dict(copy.deepcopy(values))
+    except Exception:  # noqa: BLE001  (any refusal: not this experiment's config)
+        return False
+    return True
+
+
+def cmd_experiment_list(args: argparse.Namespace) -> int:
+    from sb3_icvf.experiments import EXPERIMENTS
+
+    configs = experiment_configs()
+    for name, exp in sorted(EXPERIMENTS.items()):
+        print(f"{name}: {exp.summary}")
+        smoke = Path(exp.smoke_config).stem if exp.smoke_config else "none (the config class's defaults)"
+        listed = ", ".join(configs[name]) or "-"
+        print(f"  smoke config: {smoke}; report-only: {'yes' if exp.report_only else 'no'}")
+        print(f"  configs: {listed}")
+    return 0
+
+
+def experiment_config(experiment: Any, config: str | None, sets: list[str]) -> tuple[Any, str]:
+    """``experiment``'s config: the file ``config`` (default: its smoke config, else its config class's
+    defaults) with the ``--set`` overrides; and the config's name (the default results folder)."""
+    from sb3_icvf.experiments.framework.config import apply_overrides, load_config
+
+    cls = experiment.config_cls
+    if config is None and experiment.smoke_config:
+        config = experiment.smoke_config
+    if config is None:
+        cfg = cls.from_dict(apply_overrides({}, list(sets)))
+        return cfg, getattr(cfg, "name", None) or experiment.name
+    path = resolve_experiment_config(config)
+    cfg = load_config(cls, path, list(sets))
+    return cfg, getattr(cfg, "name", None) or path.stem
+
+
+def cmd_experiment_run(args: argparse.Namespace) -> int:
+    """``experiment run`` and ``experiment report``: the registry's run of NAME on its config."""
+    from sb3_icvf.data.io import write_json
+    from sb3_icvf.experiments import get_experiment
+
+    experiment = get_experiment(args.name)
+    report_only = args.report_only or args.experiment_command == "report"
+    if report_only and not experiment.report_only:
+        raise ValueError(f"experiment {args.name!r} has no report-only mode (it rebuilds nothing): run it instead")
+    if args.allow_missing and not report_only:
+        raise ValueError("--allow-missing needs --report-only (or experiment report)")
+    cfg, name = experiment_config(experiment, args.config, args.set)
+    if args.workers is not None:
+        if not hasattr(cfg, "workers"):
+            raise ValueError(f"experiment {args.name!r} has no workers setting")
+        cfg.workers = args.workers
+    out = Path(args.out or Path("results") / name)
+    kwargs: dict[str, Any] = {"report_only": True} if report_only else {}
+    if args.allow_missing:
+        if not getattr(experiment, "partial_reports", False):
+            raise ValueError(f"experiment {args.name!r} cannot report a partial run (--allow-missing): "
+                             "its report needs every unit")
+        kwargs["allow_missing"] = True
+    result = experiment.run(cfg, out, **kwargs)
+    if args.json:
+        if "probes" not in result:
+            raise ValueError(f"experiment {args.name!r} computes no probes for --json (its outputs: {experiment.outputs})")
+        write_json(Path(args.json), result["probes"])
+    print(result["table"] if "table" in result else json.dumps(result.get("summary", result)))
+    print(f"results in {out}/ ({experiment.outputs})")
+    return 0
+
+
 def cmd_gridworld(args: argparse.Namespace) -> int:
-    import dataclasses
+    """Deprecated spelling of ``sb3-icvf experiment run gridworld`` (``--smoke``: its smoke sizes)."""
+    print("sb3-icvf gridworld is deprecated; use sb3-icvf experiment run gridworld [--config FILE] "
+          "[--set steps=N] [--out DIR]", file=sys.stderr)
+    from sb3_icvf.experiments import get_experiment
 
-    from sb3_icvf.experiments.gridworld import GridworldConfig, run_gridworld
+    experiment = get_experiment("gridworld")
+    cls = experiment.config_cls
+    sets = [f"steps={args.steps}"] if args.steps else []
+    if args.smoke and experiment.smoke_config:
+        cfg, _ = experiment_config(experiment, experiment.smoke_config, sets)
+    else:
+        from sb3_icvf.experiments.framework.config import apply_overrides
 
-    cfg = GridworldConfig.smoke() if args.smoke else GridworldConfig()
-    if args.steps:
-        cfg = dataclasses.replace(cfg, steps=args.steps)
-    print(json.dumps(run_gridworld(cfg, args.out)))
+        base = cls.smoke().to_dict() if args.smoke else {}
+        cfg = cls.from_dict(apply_overrides(base, sets))
+    result = experiment.run(cfg, Path(args.out))
+    print(json.dumps(result.get("summary", result)))
+    return 0
+
+
+def cmd_probe(args: argparse.Namespace) -> int:
+    """``probe list`` names the probes; ``probe KIND ARGS`` runs one (its own flags: ``probe KIND --help``)."""
+    from sb3_icvf.experiments.probes import describe_probes, run_probe
+
+    if args.kind == "list":
+        if args.args:
+            raise ValueError(f"probe list takes no arguments, got {' '.join(args.args)}")
+        print(describe_probes())
+        return 0
+    run_probe(args.kind, args.args)
     return 0
 
 
@@ -353,9 +526,15 @@ def cmd_videos(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     for item in summary["skipped"]:
-        print(f"sb3-icvf videos: skipped {item['video_id']}: {item['reason']}", file=sys.stderr)
+        print(f"sb3-icvf collect videos: skipped {item['video_id']}: {item['reason']}", file=sys.stderr)
     print(json.dumps(summary))
     return 0
+
+
+def cmd_videos_deprecated(args: argparse.Namespace) -> int:
+    """The older spelling ``sb3-icvf videos``: one line naming the new command, then ``collect videos``."""
+    print("sb3-icvf videos is deprecated; use sb3-icvf collect videos", file=sys.stderr)
+    return cmd_videos(args)
 
 
 PRETRAIN_EPILOG = """\
@@ -412,10 +591,14 @@ def pretrain_epilog() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="sb3-icvf", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    import textwrap
 
     from sb3_icvf.baselines import METHODS
+    from sb3_icvf.experiments.probes import describe_probes
     from sb3_icvf.icvf import PRESETS
 
     p = sub.add_parser(
@@ -467,14 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("--overwrite", action="store_true", help="replace an existing output")
     cv.set_defaults(func=cmd_convert)
 
-    g = sub.add_parser("gridworld", help="the exact-ICVF gridworld check (prints a JSON line)")
-    g.add_argument("--smoke", action="store_true")
-    g.add_argument("--steps", type=int, default=None)
-    g.add_argument("--out", default="results/gridworld")
-    g.set_defaults(func=cmd_gridworld)
-
-    c = sub.add_parser("collect", help="collect a dataset from an env with a scripted policy")
-    c_sub = c.add_subparsers(dest="env_name", required=True)
+    c = sub.add_parser("collect", help="make a dataset: an env run by a scripted policy (sweep, atari, maze), or "
+                       "local game videos (videos)")
+    c_sub = c.add_subparsers(dest="env_name", required=True, metavar="FAMILY")
     s = c_sub.add_parser(
         "sweep",
         help="SweepToTop episodes -> a local Minari dataset (--out is its id, under MINARI_DATASETS_PATH) "
@@ -539,11 +717,60 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     m.set_defaults(func=cmd_collect_maze)
 
-    v = sub.add_parser(
-        "videos",
-        help="local game videos (mp4, webm, mkv) listed in a YAML/CSV manifest -> a PassiveDataset .npz of "
-        "84x84 grayscale frames, 4 stacked by index (video i is {video-dir}/{video_id}.mp4|webm|mkv)",
+    e = sub.add_parser(
+        "experiment", help="the paper's experiments: list them, run one on a config, or rebuild its report",
+        description="The experiments of sb3_icvf.experiments, by name (sb3-icvf experiment list). A config is a "
+        "path or a name under zoo_configs/experiments/ (the experiment's smoke config by default); --set "
+        "KEY=VALUE overrides an entry (dotted keys for sections, YAML values: --set downstream.alpha=1 --set "
+        "seeds=[100,101]). A run resumes: finished stages and units are reused.",
     )
+    e_sub = e.add_subparsers(dest="experiment_command", required=True)
+    e_sub.add_parser("list", help="each experiment: what it asks, its smoke config and its configs").set_defaults(
+        func=cmd_experiment_list)
+    for verb, text in (("run", "run an experiment (resumable) and write its results folder"),
+                       ("report", "rebuild an experiment's report from its finished units (no training)")):
+        r = e_sub.add_parser(verb, help=text, description=text)
+        r.add_argument("name", metavar="NAME", help="the experiment (sb3-icvf experiment list)")
+        r.add_argument("--config", default=None,
+                       help="experiment YAML: a path or a name under zoo_configs/experiments/ (default: its smoke config)")
+        r.add_argument("--out", default=None, help="results folder (default results/<config name>)")
+        r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a config entry (dotted keys, YAML values; repeatable)")
+        r.add_argument("--workers", type=int, default=None, help="parallel processes (overrides the config)")
+        if verb == "run":
+            r.add_argument("--report-only", action="store_true", help="the same as experiment report")
+        r.add_argument("--allow-missing", action="store_true",
+                       help="with a report: report the units that have finished, listing the others")
+        r.add_argument("--json", default=None, metavar="PATH", help="also write the run's probe values here")
+        r.set_defaults(func=cmd_experiment_run, report_only=False)
+
+    pr = sub.add_parser(
+        "probe", help="probes of a run's representations and units (sb3-icvf probe list; sb3-icvf probe KIND --help)",
+        description="Probes of what a run's representations and trained units hold. sb3-icvf probe list names "
+        "them; sb3-icvf probe KIND --help gives a kind's flags.",
+        epilog="kinds:\n" + textwrap.indent(describe_probes(), "  "), formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pr.add_argument("kind", metavar="KIND", help="list, or the probe to run")
+    pr.add_argument("args", nargs=argparse.REMAINDER, help="the probe's own arguments")
+    pr.set_defaults(func=cmd_probe)
+
+    g = sub.add_parser("gridworld", description="deprecated: sb3-icvf experiment run gridworld")
+    g.add_argument("--smoke", action="store_true")
+    g.add_argument("--steps", type=int, default=None)
+    g.add_argument("--out", default="results/gridworld")
+    g.set_defaults(func=cmd_gridworld)
+
+    videos_help = ("local game videos (mp4, webm, mkv) listed in a YAML/CSV manifest -> a PassiveDataset .npz of "
+                   "84x84 grayscale frames, 4 stacked by index (video i is {video-dir}/{video_id}.mp4|webm|mkv)")
+    _add_videos_arguments(c_sub.add_parser("videos", help=videos_help, description=videos_help))
+    old = sub.add_parser("videos", description=f"deprecated: {videos_help}; the same as sb3-icvf collect videos")
+    _add_videos_arguments(old)
+    old.set_defaults(func=cmd_videos_deprecated)
+    return parser
+
+
+def _add_videos_arguments(v: argparse.ArgumentParser) -> None:
+    """The flags of ``collect videos`` (and of its older spelling ``videos``)."""
     v.add_argument("--manifest", required=True, help="YAML or CSV: game, video_id, clip_window, start_frame, "
                    "end_frame, frame_skip (e.g. zoo_configs/atari_youtube_videos.yaml)")
     v.add_argument("--video-dir", required=True, help="folder holding {video_id}.mp4 / .webm / .mkv")
@@ -556,21 +783,41 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--overwrite", action="store_true", help="replace an existing output")
     v.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     v.set_defaults(func=cmd_videos)
-    return parser
+
+
+def _command_label(args: argparse.Namespace) -> str:
+    """``sb3-icvf pretrain``, ``sb3-icvf experiment run``, ``sb3-icvf probe maze``: who an error line is from."""
+    words = [args.command]
+    if args.command == "experiment":
+        words.append(args.experiment_command)
+    elif args.command == "probe":
+        words.append(args.kind)
+    return " ".join(["sb3-icvf", *words])
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``sb3-icvf`` command line ``argv`` (default ``sys.argv[1:]``): bad input is one line on stderr,
+    exit status 2."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError, FileExistsError, KeyError, TypeError) as exc:
-        print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{_command_label(args)}: error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a failed collective (sb3_icvf.distributed.CollectiveError) names its cause
         if type(exc).__name__ != "CollectiveError":
             raise
-        print(f"sb3-icvf {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{_command_label(args)}: error: {exc}", file=sys.stderr)
         return 1
+
+
+def experiment_script(name: str, argv: list[str] | None = None) -> int:
+    """What ``scripts/<experiment>.py`` runs: ``sb3-icvf experiment run NAME`` with the script's arguments
+    (default ``sys.argv[1:]``); a failure (one line on stderr) exits with its status, as the command does."""
+    code = main(["experiment", "run", name, *(sys.argv[1:] if argv is None else argv)])
+    if code:
+        raise SystemExit(code)
+    return code
 
 
 __all__ = [
@@ -582,12 +829,21 @@ __all__ = [
     "cmd_collect_atari",
     "cmd_collect_maze",
     "cmd_convert",
+    "cmd_experiment_list",
+    "cmd_experiment_run",
     "cmd_gridworld",
     "cmd_pretrain",
+    "cmd_probe",
     "cmd_videos",
+    "cmd_videos_deprecated",
+    "experiment_config",
+    "experiment_config_dirs",
+    "experiment_configs",
+    "experiment_script",
     "main",
     "parse_set_items",
     "pretrain_epilog",
+    "resolve_experiment_config",
     "set_num_threads",
 ]
 

@@ -1,7 +1,7 @@
 """Measure ICVF pre-training at world sizes 1 and 2 on CPU (gloo, one thread per rank): steps/s, samples/s, all-reduce share.
 
 Each world size runs in freshly forked ranks with torchrun's environment variables (the code path
-torchrun uses), on the configs of ``bench_pretrain.py``. Per row: steps/s (best of 3 timed blocks,
+torchrun uses), on the configs of ``bench_pretrain.py`` (:mod:`sb3_icvf.benchmarks`). Per row: steps/s (best of 3 timed blocks,
 slowest rank), samples/s = steps/s x global batch, and the all-reduce share of a step measured two
 ways: ``1 - t(no_sync) / t(step)`` (the step with DDP's gradient all-reduce switched off) and
 ``t(all_reduce of one gradient-sized buffer) / t(step)``.
@@ -20,18 +20,14 @@ import contextlib
 import multiprocessing as mp
 import os
 import socket
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import torch as th
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from sb3_icvf import distributed  # noqa: E402
-from sb3_icvf.data.io import write_json  # noqa: E402
-from scripts.bench_pretrain import image_model, state_model  # noqa: E402
+from sb3_icvf import distributed
+from sb3_icvf.benchmarks import image_model, state_model
+from sb3_icvf.data.io import write_json
 
 
 def _block(model: Any, steps: int, no_sync: bool = False) -> float:

@@ -29,6 +29,7 @@ import numpy as np
 import torch as th
 
 from sb3_icvf.baselines import METHODS, make_pretrainer
+from sb3_icvf.benchmarks import image_dataset, image_model, state_dataset, state_model
 from sb3_icvf.data.io import write_json
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.icvf import ICVF
@@ -51,12 +52,6 @@ def gemm_gflops(n: int = 2048, repeats: int = 10) -> float:
         th.matmul(a, b, out=out)
         best = min(best, time.perf_counter() - t)
     return 2 * n**3 / best / 1e9
-
-
-def _episodes(n: int, length: int) -> np.ndarray:
-    ends = np.zeros(n, dtype=bool)
-    ends[length - 1 :: length] = True
-    return ends
 
 
 def time_steps(model: Pretrainer, steps: int, warmup: int, blocks: int = 3, device: str = "cpu") -> float:
@@ -86,31 +81,6 @@ def gemm_fraction(model: ICVF, steps: int = 3) -> float:
                "aten::convolution_backward")
     total = sum(e.self_cpu_time_total for e in events)
     return sum(e.self_cpu_time_total for e in events if e.key in kernels) / max(total, 1e-9)
-
-
-def state_dataset(seed: int = 0) -> PassiveDataset:
-    """100k 29-d observations in 1000-step episodes."""
-    obs = np.random.default_rng(seed).standard_normal((100_000, 29)).astype(np.float32)
-    return PassiveDataset.from_arrays(obs, _episodes(len(obs), 1000))
-
-
-def image_dataset(seed: int = 0) -> PassiveDataset:
-    """5k 64x64x3 uint8 frames in 100-step episodes."""
-    frames = np.random.default_rng(seed).integers(0, 256, size=(5_000, 64, 64, 3), dtype=np.uint8)
-    return PassiveDataset.from_arrays(frames, _episodes(len(frames), 100))
-
-
-def state_model(seed: int = 0, dataset: PassiveDataset | None = None, device: str = "cpu", **kw: object) -> ICVF:
-    """(a) 29-d observations, [256, 256], d 256, ensemble 2, batch 256."""
-    ds = state_dataset(seed) if dataset is None else dataset
-    return ICVF(ds, preset="state", hidden_dims=(256, 256), ensemble_size=2, batch_size=256, seed=seed,
-                device=device, **kw)
-
-
-def image_model(seed: int = 0, dataset: PassiveDataset | None = None, device: str = "cpu", **kw: object) -> ICVF:
-    """(b) 64x64x3 uint8 frames, IMPALA encoder, batch 64."""
-    ds = image_dataset(seed) if dataset is None else dataset
-    return ICVF(ds, preset="image", hidden_dims=(256, 256), ensemble_size=2, seed=seed, device=device, **kw)
 
 
 def method_model(method: str, config: str, dataset: PassiveDataset, seed: int = 0, device: str = "cpu") -> Pretrainer:

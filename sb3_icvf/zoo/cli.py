@@ -14,14 +14,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import importlib.resources
-import os
 import sys
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
+from sb3_icvf.zoo.conf import default_conf, read_section
 from sb3_icvf.zoo.datasets import ZooConfigError, ZooError, describe_recipes
 
 EXTRA_HINT = "pip install sb3-icvf[zoo]"
@@ -80,20 +79,6 @@ def register() -> None:
             rl_zoo3.ALGOS[name] = cls
 
 
-def default_conf(algo: str) -> str:
-    """The path of ``<algo>.yml``, the default config shipped in the package (``sb3_icvf/zoo/configs/``).
-
-    Found through :mod:`importlib.resources`, so it works from an installed wheel as from the source checkout.
-    """
-    resource = importlib.resources.files("sb3_icvf.zoo") / "configs" / f"{algo}.yml"
-    if not resource.is_file():
-        shipped = sorted(p.name for p in (importlib.resources.files("sb3_icvf.zoo") / "configs").iterdir())
-        raise ZooConfigError(f"no default config {algo}.yml (shipped: {shipped}): pass the config with -conf FILE")
-    if not isinstance(resource, os.PathLike):  # e.g. imported from a zip: rl_zoo3 needs a file on disk
-        raise ZooConfigError(f"the default {algo}.yml is not a file on disk ({resource}): pass the config with -conf FILE")
-    return os.fspath(resource)
-
-
 @contextlib.contextmanager
 def _argv(command: str, args: list[str]) -> Iterator[None]:
     """``sys.argv`` as rl_zoo3's script expects it, restored afterwards."""
@@ -110,7 +95,6 @@ def prepare_train(args: list[str]) -> list[str]:
     from rl_zoo3.utils import StoreDict
 
     from sb3_icvf.zoo.algos import ONLINE_ALGOS, ZOO_ALGOS, check_section_keys
-    from sb3_icvf.zoo.pretrain import read_section
 
     if any(a in ("-h", "--help") for a in args):  # rl_zoo3 prints its help; no env section to check
         return args
@@ -142,7 +126,6 @@ def check_online_section(algo: str, env_id: str, conf: str | None, hyperparams: 
     """Check an rl_zoo3 algorithm's ``checkpoint:`` / ``representation_mode:`` (``-conf`` or rl_zoo3's YAML, ``-params``)."""
     # a section rl_zoo3 cannot find is left for rl_zoo3 to report
     from sb3_icvf.zoo.algos import ONLINE_KEYS, _policy_kwargs, online_representation_settings
-    from sb3_icvf.zoo.pretrain import read_section
 
     path = conf or str(Path(require_rl_zoo3().__file__).parent / "hyperparams" / f"{algo}.yml")
     section: dict = {}

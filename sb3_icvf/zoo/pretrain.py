@@ -19,25 +19,10 @@ from typing import Any
 import torch as th
 import yaml
 
-from sb3_icvf.zoo.datasets import ZooConfigError, ZooDataNotFoundError, load_passive_dataset, parse_data_spec
+from sb3_icvf.zoo.conf import default_conf, read_section
+from sb3_icvf.zoo.datasets import ZooConfigError, load_passive_dataset, parse_data_spec
 
 PRETRAIN_KEYS: tuple[str, ...] = ("dataset", "n_timesteps", "preset", "method")
-
-
-def read_section(conf: str | Path, env_id: str) -> dict[str, Any]:
-    """The section of a zoo YAML for ``env_id`` (else its ``default`` one), as rl_zoo3 picks it."""
-    path = Path(conf)
-    if not path.is_file():
-        raise ZooDataNotFoundError(f"config file {conf} not found")
-    loaded = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(loaded, dict):
-        raise ZooConfigError(f"{conf} must map env ids to hyperparameter sections, got {type(loaded).__name__}")
-    section = loaded.get(env_id, loaded.get("default"))
-    if section is None:
-        raise ZooConfigError(f"{conf} has no section for {env_id} (and no 'default'); sections: {sorted(loaded)}")
-    if not isinstance(section, dict):
-        raise ZooConfigError(f"{conf} [{env_id}] must be a mapping of hyperparameters, got {section!r}")
-    return dict(section)
 
 
 def check_pretrain_section(section: dict[str, Any], where: str) -> None:
@@ -93,7 +78,6 @@ def pretrain(argv: list[str]) -> Path:
     from rl_zoo3.utils import get_latest_run_id
 
     from sb3_icvf.baselines import METHODS
-    from sb3_icvf.zoo.cli import default_conf
 
     args = _parser().parse_args(argv)
     if args.num_threads > 0:

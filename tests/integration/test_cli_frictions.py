@@ -224,7 +224,7 @@ def test_integer_observations_say_what_to_cast_to(tmp_path, capsys, dtype):
 def test_make_demo_ends_with_what_the_smoke_scores_mean():
     text = (ROOT / "Makefile").read_text()
     recipe = text.split("\ndemo:", 1)[1].split("\n\n", 1)[0].splitlines()[1:]
-    assert recipe[0].strip().startswith("$(BIN)/python scripts/embodiment_swap.py --config ")
+    assert recipe[0].strip().startswith("$(BIN)/sb3-icvf experiment run embodiment_swap --config ")
     assert recipe[-1].strip().startswith("@echo ")
     assert "noise" in recipe[-1] and "docs/results/embodiment_swap_state/" in recipe[-1]
     assert (ROOT / "docs" / "results" / "embodiment_swap_state" / "table.md").is_file()

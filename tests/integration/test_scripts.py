@@ -10,11 +10,14 @@ import pytest
 from sb3_icvf.cli import main as cli_main
 from sb3_icvf.data import PassiveDataset
 
+GRIDWORLD_SMOKE = ["--set", "steps=1500", "--set", "n_transitions=20000", "--set", "workers=1"]
 
-def test_gridworld_smoke_learned_beats_random(tmp_path):
-    from scripts.gridworld_icvf import main
 
-    res = main(["--smoke", "--out", str(tmp_path), "--json", str(tmp_path / "m.json")])
+def test_gridworld_smoke_learned_beats_random(tmp_path, capsys):
+    out = tmp_path / "grid"
+    assert cli_main(["experiment", "run", "gridworld", "--out", str(out), *GRIDWORLD_SMOKE]) == 0
+    assert "| spearman_vzz |" in capsys.readouterr().out
+    res = json.loads((out / "summary.json").read_text())
     for key in (
         "spearman_vzz",
         "probe_rel_error",
@@ -27,12 +30,28 @@ def test_gridworld_smoke_learned_beats_random(tmp_path):
         "seconds",
     ):
         assert key in res
+    assert res["steps"] == 1500
     # a few hundred steps already make phi far more predictive of goal values than random init
     assert res["probe_rel_error"] < res["probe_rel_error_random"] - 0.2
     assert res["spearman_vzz"] > 0.2
     assert res["probe_rel_error_svd"] < 0.1
-    assert (tmp_path / "gridworld_icvf.png").stat().st_size > 10_000
-    assert json.loads((tmp_path / "m.json").read_text())["steps"] == res["steps"]
+    assert (out / "gridworld_icvf.png").stat().st_size > 10_000
+
+
+def test_the_old_gridworld_command_says_what_replaced_it(tmp_path, capsys, monkeypatch):
+    from sb3_icvf.experiments.gridworld import GridworldConfig
+
+    calls = []
+    monkeypatch.setattr("sb3_icvf.experiments.gridworld.run_gridworld",
+                        lambda cfg, out: calls.append(cfg) or {"seconds": 0.0, **dict.fromkeys(
+                            ("spearman_vzz", "probe_rel_error", "probe_rel_error_svd", "probe_rel_error_random",
+                             "probe_rel_error_no_intent"), 0.5)})
+    assert cli_main(["gridworld", "--smoke", "--steps", "7", "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.strip() == ("sb3-icvf gridworld is deprecated; use sb3-icvf experiment run gridworld "
+                                    "[--config FILE] [--set steps=N] [--out DIR]")
+    assert calls == [GridworldConfig(**{**vars(GridworldConfig.smoke()), "steps": 7})]
+    assert json.loads(captured.out.strip().splitlines()[-1])["spearman_vzz"] == 0.5
 
 
 def test_bench_smoke(tmp_path):

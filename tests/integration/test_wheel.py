@@ -4,8 +4,8 @@ packaged default configs.
 
 The wheel goes into a scratch venv (``venv --without-pip``, pip run from outside with ``--python``); a
 ``.pth`` line adds this environment's site-packages for the dependencies. A ``.pth`` line only extends
-``sys.path``, so the ``.pth`` hooks there (the editable install's finder) do not run, and the scratch
-site-packages comes first: the project resolves from the wheel, which the test asserts.
+the module search path, so the ``.pth`` hooks there (the editable install's finder) do not run, and the
+scratch site-packages comes first: the project resolves from the wheel, which the test asserts.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def _run(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 120) -
 
 
 def _clean_env() -> dict[str, str]:
-    """The environment without anything that puts the repository on sys.path."""
+    """The environment without anything that puts the repository on the module search path."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP")}
     env.update(PYTHONNOUSERSITE="1", PYTHONDONTWRITEBYTECODE="1", PIP_DISABLE_PIP_VERSION_CHECK="1",
                MPLBACKEND="Agg", SB3_ICVF_DATA="")

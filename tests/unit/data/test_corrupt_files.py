@@ -345,6 +345,6 @@ def test_cli_videos_strict(tmp_path, capsys, video_dir) -> None:
     bad, _ = damaged(video_dir / "b.mp4", tmp_path)
     manifest = tmp_path / "m.yaml"
     manifest.write_text("videos:\n  - {game: Pong, video_id: b}\n")
-    args = ["videos", "--manifest", str(manifest), "--video-dir", str(bad.parent), "--out", str(tmp_path / "v.npz")]
+    args = ["collect", "videos", "--manifest", str(manifest), "--video-dir", str(bad.parent), "--out", str(tmp_path / "v.npz")]
     assert main([*args, "--strict", "--no-progress"]) != 0
     _one_line_error(capsys, bad)

@@ -218,7 +218,7 @@ def test_cli_writes_the_npz_atomically(tmp_path, videos, capsys) -> None:
     manifest = tmp_path / "m.yaml"
     manifest.write_text("videos:\n  - {game: Pong, video_id: a, frame_skip: 2}\n  - {game: Pong, video_id: gone}\n")
     out = tmp_path / "out" / "pong.npz"
-    args = ["videos", "--manifest", str(manifest), "--video-dir", str(videos), "--out", str(out), "--no-progress"]
+    args = ["collect", "videos", "--manifest", str(manifest), "--video-dir", str(videos), "--out", str(out), "--no-progress"]
     assert main(args) == 0
     captured = capsys.readouterr()
     summary = json.loads(captured.out.strip().splitlines()[-1])
