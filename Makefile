@@ -18,7 +18,7 @@ demo: $(STAMP)
 	@echo "make demo: smoke sizes (a few hundred steps per arm), so these scores are noise, not results; the full runs' tables and plots are in docs/results/<name>/, e.g. docs/results/embodiment_swap_state/ (table.md, final_scores.png)"
 
 gridworld: $(STAMP)
-	$(BIN)/sb3-icvf experiment run gridworld --out results/gridworld
+	$(BIN)/sb3-icvf experiment run gridworld --config gridworld --out results/gridworld
 
 # every test (unit and integration), the 15 slowest named at the end
 test: $(STAMP)

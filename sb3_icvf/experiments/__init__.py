@@ -39,12 +39,14 @@ EXPERIMENTS: dict[str, Experiment] = {
             name="gridworld",
             summary="Does the learned ICVF match the exact one on a four-rooms grid, and does phi(s) hold its values?",
             module="sb3_icvf.experiments.gridworld", config="GridworldConfig", runner="run_gridworld_experiment",
+            smoke_config="gridworld_smoke.yml",
             outputs="config.json, metrics.json, gridworld_icvf.png, summary.json",
         ),
         ExperimentSpec(
             name="offline_sanity",
             summary="Do the offline learners (CQL QR-DQN, IQL, CQLSAC) beat their noisy behaviour data on real tasks?",
             module="sb3_icvf.experiments.offline_sanity", config="OfflineSanityConfig", runner="run_offline_sanity",
+            smoke_config="offline_sanity_smoke.yml",
             outputs="config.json, metrics.json, summary.json",
         ),
     )

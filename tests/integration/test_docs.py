@@ -38,6 +38,58 @@ def test_every_result_folder_is_cited_by_a_page() -> None:
         assert citing, f"docs/results/{folder}/ is cited by no page"
 
 
+def _directives() -> list[tuple[str, str]]:
+    """Every directive of the prose and of the result READMEs a page includes, with the file it is in."""
+    out = []
+    for path in sorted((ROOT / "docs" / "experiments" / "_prose").glob("*.md")):
+        for match in make_pages.DIRECTIVE.finditer(path.read_text()):
+            out.append((path.name, match.group(0)))
+            if match.group(1) == "readme":
+                readme = ROOT / "docs" / "results" / match.group(2) / "README.md"
+                out += [(f"{match.group(2)}/README.md", m.group(0)) for m in make_pages.DIRECTIVE.finditer(readme.read_text())]
+    return out
+
+
+def test_every_directive_resolves() -> None:
+    found = _directives()
+    assert any(d.startswith("{{v:") for _, d in found) and any(d.startswith("{{csv:") for _, d in found)
+    failures = []
+    for where, directive in found:
+        try:
+            make_pages.expand(directive, "../results/")
+        except SystemExit as e:
+            failures.append(f"{where}: {e.code}")
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize(("directive", "names"), [
+    ("{{v:gridworld/metrics.json:no_such_key}}", ("docs/results/gridworld/metrics.json", "no_such_key")),
+    ("{{v:gridworld/no_such_file.json:spearman_vzz}}", ("docs/results/gridworld/no_such_file.json",)),
+    ("{{pm:embodiment_swap_state:gripper/no_such_arm}}", ("embodiment_swap_state/summary.json", "gripper/no_such_arm/mean")),
+    ("{{csv:embodiment_swap_state/metrics.csv:seed=0,arm=no_such_arm:eval_score}}",
+     ("embodiment_swap_state/metrics.csv", "selects 0 rows")),
+    ("{{csv:embodiment_swap_state/metrics.csv:seed=0,arm=none:eval_score}}",
+     ("embodiment_swap_state/metrics.csv", "selects 2 rows")),
+    ("{{csv:embodiment_swap_state/metrics.csv:seed=0,arm=none,step=last:no_such_column}}",
+     ("embodiment_swap_state/metrics.csv", "no_such_column")),
+    ("{{no_such_kind:x}}", ("unknown directive",)),
+])
+def test_a_directive_that_does_not_resolve_names_its_file_and_key(directive: str, names: tuple[str, ...]) -> None:
+    with pytest.raises(SystemExit) as info:
+        make_pages.expand(f"text {directive} text", "../results/")
+    message = str(info.value.code)
+    assert directive in message
+    for name in names:
+        assert name in message, message
+
+
+def test_csv_and_value_formats() -> None:
+    last = "{{csv:embodiment_swap_state/metrics.csv:seed=0,arm=none,step=last:eval_score}}"
+    assert make_pages.expand(last, "") == "0.073"
+    assert make_pages.expand("{{csv:embodiment_swap_state/metrics.csv:seed=0,arm=none,step=last:step:d}}", "") == "5000"
+    assert make_pages.expand("{{v:embodiment_swap_state/summary.json:invocations_seconds/0:.0f/60}}", "") == "97"
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("html")

@@ -80,15 +80,6 @@ def arm_setting(cfg: Any, arm: str) -> dict[str, Any]:
 
 
 __all__ = [
-    "ARMS",
-    "ArmSpec",
-    "BC_KWARGS",
-    "ICVF_PRETRAIN",
-    "LABELS",
-    "LEARNERS",
-    "MODES",
-    "SHARED_PRETRAIN",
-    "arm_setting",
-    "method_of",
-    "register_arm",
+    "ARMS", "ArmSpec", "BC_KWARGS", "ICVF_PRETRAIN", "LABELS", "LEARNERS", "MODES", "SHARED_PRETRAIN",
+    "arm_setting", "method_of", "register_arm"
 ]

@@ -65,9 +65,11 @@ class PretrainConfig(_PretrainConfig):
 class DownstreamConfig:
     """CQL QR-DQN's settings and the evaluation."""
 
-    steps: int = 100_000
+    steps: int = 100_000  #: CQL QR-DQN gradient steps per unit
+    #: gradient steps between evaluations (each also saves the unit's model, so a stopped unit resumes there)
     eval_interval: int = 25_000
-    eval_episodes: int = 10
+    eval_episodes: int = 10  #: games played per evaluation, with sticky actions
+    #: first episode seed of the evaluation games (one above another per episode; no dataset uses them)
     eval_seed: int = 10_000_000
     max_episode_steps: int = 27_000  # agent steps (108k emulator frames: the ALE's usual cap)
     sticky_actions: bool = True
@@ -122,17 +124,17 @@ class AtariConfig(Sections):
     SECTIONS = {"videos": VideoConfig, "labelled": LabelledConfig, "pretrain": PretrainConfig,
                 "downstream": DownstreamConfig, "probe": ProbeConfig}
 
-    name: str = "atari"
-    games: list = field(default_factory=lambda: ["Pong", "Breakout"])
-    seeds: list = field(default_factory=lambda: [0, 1])
-    arms: list = field(default_factory=lambda: ["none", "icvf"])
+    name: str = "atari"  #: the run's name (the default results folder is results/<name>)
+    games: list = field(default_factory=lambda: ["Pong", "Breakout"])  #: ALE games (each needs a RAM controller)
+    seeds: list = field(default_factory=lambda: [0, 1])  #: downstream seeds (100 and up: selection only)
+    arms: list = field(default_factory=lambda: ["none", "icvf"])  #: names in ``ARMS``
     videos: VideoConfig = field(default_factory=VideoConfig)
     labelled: LabelledConfig = field(default_factory=LabelledConfig)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     downstream: DownstreamConfig = field(default_factory=DownstreamConfig)
     probe: ProbeConfig = field(default_factory=ProbeConfig)
-    cache_dir: str = "results/cache/atari"
-    workers: int = 1
+    cache_dir: str = "results/cache/atari"  #: data, checkpoints and unit models, keyed by what makes them
+    workers: int = 1  #: processes for the units of a stage (one torch thread each)
     code: dict = field(default_factory=dict)  # provenance recorded when a run starts (never part of a key)
 
     def __post_init__(self) -> None:
@@ -165,11 +167,6 @@ def pretrain_overrides(cfg: AtariConfig, method: str) -> dict[str, Any]:
 
 
 __all__ = [
-    "AtariConfig",
-    "DownstreamConfig",
-    "LabelledConfig",
-    "PretrainConfig",
-    "ProbeConfig",
-    "VideoConfig",
-    "pretrain_overrides",
+    "AtariConfig", "DownstreamConfig", "LabelledConfig", "PretrainConfig", "ProbeConfig", "VideoConfig",
+    "pretrain_overrides"
 ]

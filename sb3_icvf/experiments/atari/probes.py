@@ -106,8 +106,5 @@ def plot_vzz(cfg: AtariConfig, path: Path) -> None:
 
 
 __all__ = [
-    "action_probes",
-    "linear_probe_accuracy",
-    "plot_vzz",
-    "probe_split",
+    "action_probes", "linear_probe_accuracy", "plot_vzz", "probe_split"
 ]

@@ -135,8 +135,5 @@ def _report(cfg: AtariConfig, out: Path, results: list[dict[str, Any]], t0: floa
 
 
 __all__ = [
-    "behaviour_return",
-    "finished_units",
-    "run_atari",
-    "summarise",
+    "behaviour_return", "finished_units", "run_atari", "summarise"
 ]

@@ -100,7 +100,6 @@ def make_passive(cfg_dict: dict[str, Any], game: str) -> str:
     path = passive_path(cfg, game)
     if caching.reuse_file(path):
         return str(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     v = cfg.videos
     if v.video_dir is None:
         from envs.atari import CORRUPTIONS, manifest_row, write_game_video
@@ -131,7 +130,6 @@ def make_labelled(cfg_dict: dict[str, Any], game: str) -> str:
     path = labelled_path(cfg, game)
     if caching.reuse_file(path):
         return str(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     lab = cfg.labelled
     if lab.replay_dir is not None:
         from sb3_icvf.data.dqn_replay import list_replay_checkpoints, load_dqn_replay
@@ -331,26 +329,8 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, game: str, arm: str, seed
 
 
 __all__ = [
-    "CACHE_VERSION",
-    "arm_checkpoint",
-    "downstream_one",
-    "evaluate",
-    "final_model_path",
-    "labelled_path",
-    "labelled_spec",
-    "make_data",
-    "make_eval_env",
-    "make_labelled",
-    "make_oracle",
-    "make_passive",
-    "make_probe",
-    "oracle_path",
-    "oracle_spec",
-    "passive_path",
-    "passive_spec",
-    "pretrain_one",
-    "pretrain_path",
-    "probe_path",
-    "unit_key",
-    "unit_path",
+    "CACHE_VERSION", "arm_checkpoint", "downstream_one", "evaluate", "final_model_path", "labelled_path",
+    "labelled_spec", "make_data", "make_eval_env", "make_labelled", "make_oracle", "make_passive", "make_probe",
+    "oracle_path", "oracle_spec", "passive_path", "passive_spec", "pretrain_one", "pretrain_path", "probe_path",
+    "unit_key", "unit_path"
 ]

@@ -121,20 +121,6 @@ def arm_setting(cfg: Any, arm: str) -> dict[str, Any]:
 
 
 __all__ = [
-    "ALGOS",
-    "ARMS",
-    "ARM_SETTING_KEYS",
-    "ArmSpec",
-    "CQLSAC_SET_BY_EXPERIMENT",
-    "DATA_SEED_STRIDE",
-    "EMBODIMENTS",
-    "LEARNERS",
-    "MODES",
-    "PLACEMENTS",
-    "TARGET",
-    "TASK",
-    "arm_setting",
-    "pretrains",
-    "register_arm",
-    "unit_algo",
+    "ALGOS", "ARMS", "ARM_SETTING_KEYS", "ArmSpec", "CQLSAC_SET_BY_EXPERIMENT", "DATA_SEED_STRIDE", "EMBODIMENTS",
+    "LEARNERS", "MODES", "PLACEMENTS", "TARGET", "TASK", "arm_setting", "pretrains", "register_arm", "unit_algo"
 ]

@@ -58,11 +58,13 @@ class DataConfig:
 class DownstreamConfig:
     """The offline learner's data, settings and evaluation."""
 
+    #: labelled Gripper transitions of every arm but the oracle (a subsample of its data, drawn per seed)
     transitions: int = 10_000
-    steps: int = 20_000
-    eval_interval: int = 5_000
+    steps: int = 20_000  #: gradient steps per unit (an arm's ``steps`` in ``arm_settings`` overrides it)
+    eval_interval: int = 5_000  #: gradient steps between evaluations (each saves the model, to resume from)
+    #: TestLayout episodes per evaluation; the score is their mean ``eval_score`` (debris swept, 0 to 1)
     eval_episodes: int = 50
-    eval_seed: int = 10_000_000
+    eval_seed: int = 10_000_000  #: first episode seed of the evaluation (no dataset uses these seeds)
     mode: str = "regularised"
     placement: str = "shared"
     alpha: float = 10.0
@@ -202,7 +204,5 @@ class SwapConfig(Sections):
 
 
 __all__ = [
-    "DataConfig",
-    "DownstreamConfig",
-    "SwapConfig",
+    "DataConfig", "DownstreamConfig", "SwapConfig"
 ]

@@ -123,8 +123,5 @@ def _report(cfg: SwapConfig, out: Path, results: list[dict[str, Any]], t0: float
 
 
 __all__ = [
-    "finished_units",
-    "plot_curves",
-    "run_embodiment_swap",
-    "summarise",
+    "finished_units", "plot_curves", "run_embodiment_swap", "summarise"
 ]

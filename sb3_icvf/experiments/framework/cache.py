@@ -141,9 +141,11 @@ def note_reuse(what: str | Path, recorded: dict[str, Any] | None, log: Callable[
 
 
 def reuse_file(path: str | Path, log: Callable[[str], None] = print) -> bool:
-    """True when the cached file ``path`` exists (noting reuse across code versions, see :func:`note_reuse`)."""
+    """True when the cached file ``path`` exists (noting reuse across code versions, see :func:`note_reuse`);
+    False, with its folder made ready for the caller's write, when it does not."""
     path = Path(path)
     if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
         return False
     record = provenance_path(path)
     note_reuse(path, json.loads(record.read_text()) if record.is_file() else None, log)

@@ -86,15 +86,6 @@ def arm_setting(cfg: Any, arm: str, maze: str | None = None) -> dict[str, Any]:
 
 
 __all__ = [
-    "ARMS",
-    "ArmSpec",
-    "EPISODE_STEPS",
-    "GOAL_CELLS",
-    "MODES",
-    "MazeTask",
-    "PLACEMENTS",
-    "START_CELL",
-    "TASKS",
-    "arm_setting",
-    "register_arm",
+    "ARMS", "ArmSpec", "EPISODE_STEPS", "GOAL_CELLS", "MODES", "MazeTask", "PLACEMENTS", "START_CELL", "TASKS",
+    "arm_setting", "register_arm"
 ]

@@ -37,11 +37,12 @@ class PretrainConfig(_PretrainConfig):
 class DownstreamConfig:
     """IQL's data, settings and evaluation."""
 
-    transitions: int = 250_000
-    steps: int = 1_000_000
+    transitions: int = 250_000  #: labelled transitions IQL learns from (relabelled for the task's goal)
+    steps: int = 1_000_000  #: IQL gradient steps per unit (``maze_steps`` and an arm's ``steps`` override it)
+    #: gradient steps between evaluations (each saves the unit's model: a stopped unit resumes there)
     eval_interval: int = 100_000
-    eval_episodes: int = 50
-    eval_seed: int = 10_000_000
+    eval_episodes: int = 50  #: episodes from the start cell per evaluation; the score is their success rate
+    eval_seed: int = 10_000_000  #: first episode seed of the evaluation (no dataset uses these seeds)
     #: evaluate the actor's mean action (True) or sample from it (False; differs only for IQL's Gaussian actor,
     #: ``policy_kwargs={"actor": "gaussian"}``, where an averaged gait can stand still and sampled ones move)
     eval_deterministic: bool = True
@@ -135,11 +136,5 @@ def start_cell(cfg: MazeConfig, maze: str) -> tuple[int, int]:
 
 
 __all__ = [
-    "DataConfig",
-    "DownstreamConfig",
-    "MazeConfig",
-    "PretrainConfig",
-    "goal_cell",
-    "grid_of",
-    "start_cell",
+    "DataConfig", "DownstreamConfig", "MazeConfig", "PretrainConfig", "goal_cell", "grid_of", "start_cell"
 ]

@@ -284,12 +284,6 @@ def actor_probe(model: Any, cfg: MazeConfig, name: str, data: OfflineDataset, *,
 
 
 __all__ = [
-    "DECODE_GROUPS",
-    "GAMMA",
-    "NEAR_CELLS",
-    "actor_probe",
-    "decode_probe",
-    "plot_vzz_heatmaps",
-    "run_maze_probes",
-    "value_probe",
+    "DECODE_GROUPS", "GAMMA", "NEAR_CELLS", "actor_probe", "decode_probe", "plot_vzz_heatmaps", "run_maze_probes",
+    "value_probe"
 ]

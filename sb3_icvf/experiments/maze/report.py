@@ -116,8 +116,5 @@ def _report(cfg: MazeConfig, out: Path, results: list[dict[str, Any]], t0: float
 
 
 __all__ = [
-    "finished_units",
-    "iql_steps",
-    "run_maze",
-    "summarise",
+    "finished_units", "iql_steps", "run_maze", "summarise"
 ]

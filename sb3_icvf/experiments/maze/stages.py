@@ -43,7 +43,6 @@ def collect_one(cfg_dict: dict[str, Any], name: str) -> str:
     path = data_path(cfg, name)
     if caching.reuse_file(path):
         return str(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     spec = collect_spec(cfg, name)
     if TASKS[name].body == "ant":
         from sb3_icvf.collect.antmaze import AntMazeCollectConfig, collect_antmaze
@@ -267,23 +266,7 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, name: str, arm: str, seed
 
 
 __all__ = [
-    "CACHE_VERSION",
-    "check_layout",
-    "collect_one",
-    "collect_spec",
-    "data_path",
-    "downstream_one",
-    "evaluate",
-    "goal_cells_away",
-    "goal_xy",
-    "icvf_overrides",
-    "labelled_data",
-    "load_dataset",
-    "make_eval_env",
-    "policy_kwargs_for",
-    "pretrain_one",
-    "pretrain_path",
-    "relabel_for_goal",
-    "unit_key",
-    "unit_path",
+    "CACHE_VERSION", "check_layout", "collect_one", "collect_spec", "data_path", "downstream_one", "evaluate",
+    "goal_cells_away", "goal_xy", "icvf_overrides", "labelled_data", "load_dataset", "make_eval_env",
+    "policy_kwargs_for", "pretrain_one", "pretrain_path", "relabel_for_goal", "unit_key", "unit_path"
 ]

@@ -82,7 +82,5 @@ def run_cqlsac_sanity(cfg: CQLSACSanity) -> dict[str, float]:
 
 
 __all__ = [
-    "CQLSACSanity",
-    "CQLSAC_TASK",
-    "run_cqlsac_sanity",
+    "CQLSACSanity", "CQLSAC_TASK", "run_cqlsac_sanity"
 ]

@@ -100,12 +100,13 @@ def collect(env_id: str, policy: Policy, n_transitions: int, seed: int) -> tuple
 class SanityConfig:
     """Sizes of the checks; ``smoke()`` is the test-suite version."""
 
-    cartpole_transitions: int = 50_000
-    cartpole_epsilon: float = 0.4
-    cartpole_steps: int = 20_000
+    cartpole_transitions: int = 50_000  #: CartPole behaviour transitions (the linear controller, epsilon-greedy)
+    cartpole_epsilon: float = 0.4  #: the CartPole controller's chance of a random action
+    cartpole_steps: int = 20_000  #: CQL QR-DQN gradient steps on CartPole
+    #: Pendulum behaviour transitions (the energy controller with Gaussian action noise)
     pendulum_transitions: int = 50_000
-    pendulum_noise: float = 2.5
-    pendulum_steps: int = 20_000
+    pendulum_noise: float = 2.5  #: the std of the noise added to the Pendulum controller's torque
+    pendulum_steps: int = 20_000  #: IQL gradient steps on Pendulum
     eval_episodes: int = 10
     seed: int = 0
     tasks: tuple[str, ...] = ("cartpole", "pendulum")
@@ -156,10 +157,5 @@ def run_sanity(cfg: SanityConfig, out: str | Path | None = None) -> dict[str, fl
 
 
 __all__ = [
-    "Policy",
-    "SanityConfig",
-    "cartpole_controller",
-    "collect",
-    "pendulum_controller",
-    "run_sanity",
+    "Policy", "SanityConfig", "cartpole_controller", "collect", "pendulum_controller", "run_sanity"
 ]

@@ -170,3 +170,17 @@ def test_old_import_paths_still_work() -> None:
 
     assert cache is framework_cache and maze_probes is probes
     assert common.apply_overrides is apply_overrides and callable(common.run_experiment_script)
+
+
+def test_every_experiment_has_a_smoke_config_that_loads() -> None:
+    """`sb3-icvf experiment run NAME` without --config runs the smoke config: it exists and loads; the gridworld's
+    and the offline sanity check's are their config classes' ``smoke()`` sizes."""
+    from sb3_icvf.experiments import EXPERIMENTS
+    from sb3_icvf.experiments.framework.config import load_config
+
+    configs = Path(__file__).resolve().parents[3] / "zoo_configs" / "experiments"
+    for name, experiment in EXPERIMENTS.items():
+        assert experiment.smoke_config, f"{name} has no smoke config"
+        cfg = load_config(experiment.config_cls, configs / experiment.smoke_config, [])
+        if hasattr(experiment.config_cls, "smoke"):
+            assert cfg == experiment.config_cls.smoke(), name
