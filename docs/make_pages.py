@@ -19,7 +19,13 @@ Directives in the prose, each ``{{kind:argument}}``:
 - ``{{figure:FOLDER/NAME.png}}``: the image;
 - ``{{pm:FOLDER:TASK/ARM}}`` (optionally ``:FMT``): ``mean +- std`` from the folder's ``summary.json``;
 - ``{{v:FOLDER/FILE.json:KEY}}`` (optionally ``:FMT``): one number of a JSON file (``KEY`` as written, or a
-  ``/``-separated path into nested objects);
+  ``/``-separated path into nested objects, list items by index);
+- ``{{csv:FOLDER/FILE.csv:FILTER:COLUMN}}`` (optionally ``:FMT``): one cell of a CSV file, ``COLUMN`` of the one
+  row that ``FILTER`` selects: ``name=value`` conditions joined by ``,`` (e.g. ``seed=1,arm=none,step=last``), a
+  value ``last`` keeping the row with the largest number in that column among those the other conditions match;
+  no row or more than one is an error;
+- ``FMT`` (``pm``, ``v``, ``csv``; default ``.3f``) is a Python format spec, optionally followed by ``/N`` to divide
+  the number by ``N`` first (``.0f/60``: seconds as minutes);
 - ``{{subtables:FOLDER}}``: the ``table.md`` of each subfolder, each under its name;
 - ``{{headroom}}``: the Atari headroom runs' table, from their ``summary.json`` and ``metrics.csv``.
 
@@ -60,34 +66,88 @@ PAGES: dict[str, Page] = {
         ("antmaze_cpu", "antmaze_oracle_steps", "antmaze_oracle_diagnostics", "antmaze_large_scout",
          "antmaze_probes_methods", "antmaze_dims_probes", "antmaze_dims_cpu", "pointmaze_cpu", "pointmaze_large_scout",
          "pointmaze_umaze_cpu", "pointmaze_probes_methods")),
-    "atari": Page("Atari: ICVF on gameplay videos, CQL QR-DQN downstream", ("atari_cpu", "atari_scouts", "atari_headroom")),
+    "atari": Page("Atari: ICVF on gameplay videos, CQL QR-DQN downstream",
+                  ("atari_cpu", "atari_scouts", "atari_headroom", "atari_pretraining_curve")),
     "gridworld": Page("Gridworld: the exact ICVF against the learned one", ("gridworld",)),
     "offline_sanity": Page("Offline learners: sanity checks on CartPole and Pendulum", ("offline_sanity_cqlsac",)),
 }
 
 
-def _summary(folder: str) -> dict:
-    return json.loads((RESULTS / folder / "summary.json").read_text())
+class DirectiveError(SystemExit):
+    """A directive that does not resolve (a missing file, key, column or row); the message names them."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(f"docs/make_pages.py: {message}")
+
+
+def _fmt(x: object, fmt: str) -> str:
+    """``x`` through the format spec ``fmt``, which may end with ``/N``: ``x / N`` first."""
+    if "/" in fmt:
+        fmt, divisor = fmt.rsplit("/", 1)
+        x = float(x) / float(divisor)  # type: ignore[arg-type]
+    if fmt.endswith("d") and isinstance(x, float) and x.is_integer():
+        x = int(x)
+    return format(x, fmt)
+
+
+def _read(path: str) -> str:
+    if not (RESULTS / path).is_file():
+        raise DirectiveError(f"no file docs/results/{path}")
+    return (RESULTS / path).read_text()
 
 
 def _json_value(path: str, key: str) -> float:
-    data = json.loads((RESULTS / path).read_text())
+    data = json.loads(_read(path))
     if key in data:
-        return data[key]
-    node = data
-    for part in key.split("/"):
-        node = node[int(part)] if isinstance(node, list) else node[part]
+        node = data[key]
+    else:
+        node = data
+        for part in key.split("/"):
+            try:
+                node = node[int(part)] if isinstance(node, list) else node[part]
+            except (KeyError, IndexError, ValueError, TypeError):
+                raise DirectiveError(f"docs/results/{path} has no key {key!r}") from None
+    if isinstance(node, bool) or not isinstance(node, (int, float)):
+        raise DirectiveError(f"docs/results/{path}: {key!r} is not a number ({node!r})")
     return node
+
+
+def _summary_value(folder: str, key: str) -> float:
+    return _json_value(f"{folder}/summary.json", key)
 
 
 def pm(folder: str, key: str, fmt: str = ".3f") -> str:
     """``mean +- std`` of ``TASK/ARM`` in the folder's summary.json."""
-    s = _summary(folder)
-    return f"{s[key + '/mean']:{fmt}} +- {s[key + '/std']:{fmt}}"
+    return f"{_fmt(_summary_value(folder, key + '/mean'), fmt)} +- {_fmt(_summary_value(folder, key + '/std'), fmt)}"
 
 
 def value(path: str, key: str, fmt: str = ".3f") -> str:
-    return f"{_json_value(path, key):{fmt}}"
+    return _fmt(_json_value(path, key), fmt)
+
+
+def csv_value(path: str, where: str, column: str, fmt: str = ".3f") -> str:
+    """``column`` of the one row of the CSV file ``path`` that ``where`` (``name=value,...``) selects."""
+    lines = _read(path).splitlines()
+    header = lines[0].split(",")
+    rows = [dict(zip(header, line.split(","), strict=True)) for line in lines[1:] if line]
+    conditions = [c.split("=", 1) for c in where.split(",") if c]
+    for name, *_ in conditions + [[column]]:
+        if name not in header:
+            raise DirectiveError(f"docs/results/{path} has no column {name!r} (it has {header})")
+    if any(len(c) != 2 for c in conditions):
+        raise DirectiveError(f"docs/results/{path}: a condition of {where!r} is not name=value")
+    rows = [r for r in rows if all(r[n] == v for n, v in conditions if v != "last")]
+    for name in (n for n, v in conditions if v == "last"):
+        top = max((float(r[name]) for r in rows), default=None)
+        rows = [r for r in rows if float(r[name]) == top]
+    if len(rows) != 1:
+        raise DirectiveError(f"docs/results/{path}: {where!r} selects {len(rows)} rows, not one")
+    cell = rows[0][column]
+    try:
+        number = float(cell)
+    except ValueError:
+        raise DirectiveError(f"docs/results/{path}: {column!r} of {where!r} is not a number ({cell!r})") from None
+    return _fmt(number, fmt)
 
 
 # --- the Atari headroom runs (folded in from docs/results/atari_headroom/make_readme.py)
@@ -173,7 +233,7 @@ def _demote(text: str, levels: int = 2) -> str:
 
 def _figure(path: str, prefix: str) -> str:
     if not (RESULTS / path).is_file():
-        raise SystemExit(f"docs/make_pages.py: no figure docs/results/{path}")
+        raise DirectiveError(f"no figure docs/results/{path}")
     return f"![{path}]({prefix}{path})"
 
 
@@ -181,26 +241,36 @@ def expand(text: str, prefix: str) -> str:
     """Replace every directive in ``text``; ``prefix`` is the path from the output file to docs/results/."""
 
     def one(match: re.Match) -> str:
+        try:
+            return resolve(match)
+        except DirectiveError as e:
+            raise DirectiveError(f"{match.group(0)}: {str(e.code).removeprefix('docs/make_pages.py: ')}") from None
+        except (TypeError, ValueError) as e:  # a wrong number of arguments, a bad format spec
+            raise DirectiveError(f"{match.group(0)}: {e}") from None
+
+    def resolve(match: re.Match) -> str:
         kind, arg = match.group(1), match.group(2) or ""
         parts = arg.split(":")
         if kind == "table":
-            return (RESULTS / arg / "table.md").read_text().strip()
+            return _read(f"{arg}/table.md").strip()
         if kind == "file":
-            return (RESULTS / arg).read_text().strip()
-        if kind == "readme":
-            return _demote((RESULTS / arg / "README.md").read_text().strip())
+            return _read(arg).strip()
+        if kind == "readme":  # (the README's own directives expanded)
+            return _demote(expand(_read(f"{arg}/README.md").strip(), prefix))
         if kind == "figure":
             return _figure(arg, prefix)
         if kind == "pm":
             return pm(*parts)
         if kind == "v":
             return value(*parts)
+        if kind == "csv":
+            return csv_value(*parts)
         if kind == "subtables":
             return "\n\n".join(f"`{sub.name}/`:\n\n" + (sub / "table.md").read_text().strip()
                                 for sub in sorted((RESULTS / arg).iterdir()) if (sub / "table.md").is_file())
         if kind == "headroom":
             return "\n".join(headroom())
-        raise SystemExit(f"docs/make_pages.py: unknown directive {match.group(0)!r}")
+        raise DirectiveError(f"unknown directive {match.group(0)!r}")
 
     return DIRECTIVE.sub(one, text)
 
