@@ -1,0 +1,95 @@
+"""ICVF pre-training on the Atari videos, watched as it goes on: continue a checkpoint to each of ``--targets``
+gradient steps and, at each, measure on the held-out probe episodes (the controller at epsilon 0) the action
+probe (the Atari experiment's linear probe), phi's feature spread, and V(s, z, z) along a contiguous window
+of one held-out episode with the intention at its middle frame: its range and how far its maximum lies from
+the intention (issue target: range >= 1, maximum within 20 frames). One row per target, with the wall time
+spent training so far, into ``OUT/curve.csv`` and ``OUT/curve.json``; the checkpoint is saved at every
+target, so a stopped run resumes.
+
+Usage: ``python curve.py --passive PASSIVE.npz --probe PROBE.npz --checkpoint CKPT.pt --out DIR
+--targets 4500 6000 ...`` (CKPT is trained on in place: pass a copy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch as th
+
+from sb3_icvf.data.offline import OfflineDataset
+from sb3_icvf.data.passive import PassiveDataset
+from sb3_icvf.experiments.atari import linear_probe_accuracy, probe_split
+from sb3_icvf.icvf import ICVF
+from sb3_icvf.probes import feature_spread
+
+
+def episode_window(data: OfflineDataset, test: np.ndarray, width: int) -> np.ndarray:
+    """Indices of ``width`` consecutive transitions of one episode in the held-out part (the first such run:
+    their rows follow one another, so no episode boundary lies between them)."""
+    step = np.diff(np.asarray(data.transition_rows)) == 1  # transition i -> i + 1 within one episode
+    for s in range(int(np.argmax(test)), len(test) - width + 1):
+        if step[s:s + width - 1].all():
+            return np.arange(s, s + width)
+    raise ValueError(f"no held-out probe episode has {width} consecutive frames")
+
+
+def measure(model: ICVF, obs: np.ndarray, actions: np.ndarray, test: np.ndarray, n_actions: int,
+            window: np.ndarray) -> dict[str, float]:
+    """The action probe, the spread over 500 evenly spaced frames, and V(s, z, z) along the window."""
+    x = model.representation(obs)
+    idx = np.linspace(0, len(obs) - 1, 500).round().astype(np.int64)
+    frames = obs[window]
+    mid = len(window) // 2
+    z = np.repeat(frames[mid][None], len(frames), axis=0)
+    v = np.asarray(model.value(frames, z, z), dtype=np.float64).ravel()
+    return {"action_probe": linear_probe_accuracy(x, actions, test, n_actions), "feature_spread": feature_spread(x[idx]),
+            "vzz_range": float(v.max() - v.min()), "vzz_argmax_offset": int(abs(int(np.argmax(v)) - mid)),
+            "vzz_at_intention": float(v[mid]), "vzz_mean": float(v.mean())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--passive", required=True)
+    parser.add_argument("--probe", required=True)
+    parser.add_argument("--checkpoint", required=True)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--targets", type=int, nargs="+", required=True)
+    parser.add_argument("--window", type=int, default=400)
+    args = parser.parse_args(argv)
+    th.set_num_threads(1)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = OfflineDataset.from_npz(args.probe)
+    obs, actions, test = probe_split(data, 0.3)
+    window = episode_window(data, test, args.window)
+    model = ICVF.load(args.checkpoint, dataset=PassiveDataset.from_npz(args.passive), device="cpu")
+    rows_path = out / "curve.json"
+    rows = json.loads(rows_path.read_text()) if rows_path.is_file() else []
+    trained_s = rows[-1]["train_seconds"] if rows else 0.0
+    if not rows:
+        rows.append({"steps": int(model.num_timesteps), "train_seconds": 0.0,
+                     **measure(model, obs, actions, test, int(data.action_space.n), window)})
+    for target in args.targets:
+        if target <= model.num_timesteps:
+            continue
+        t0 = time.perf_counter()
+        model.fit(total_steps=target, checkpoint_path=args.checkpoint, checkpoint_interval=500, log_interval=500)
+        trained_s += time.perf_counter() - t0
+        rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
+                     **measure(model, obs, actions, test, int(data.action_space.n), window)})
+        print(json.dumps(rows[-1]), flush=True)
+        rows_path.write_text(json.dumps(rows, indent=1))
+        with open(out / "curve.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[-1]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
