@@ -19,13 +19,15 @@ Directives in the prose, each ``{{kind:argument}}``:
 - ``{{figure:FOLDER/NAME.png}}``: the image;
 - ``{{pm:FOLDER:TASK/ARM}}`` (optionally ``:FMT``): ``mean +- std`` from the folder's ``summary.json``;
 - ``{{v:FOLDER/FILE.json:KEY}}`` (optionally ``:FMT``): one number of a JSON file (``KEY`` as written, or a
-  ``/``-separated path into nested objects, list items by index);
+  ``/``-separated path into nested objects, list items by index; a step of the path may itself hold ``/``, e.g.
+  ``results/run/icvf.pt/feature_spread``, the longest key that matches taken first);
 - ``{{csv:FOLDER/FILE.csv:FILTER:COLUMN}}`` (optionally ``:FMT``): one cell of a CSV file, ``COLUMN`` of the one
   row that ``FILTER`` selects: ``name=value`` conditions joined by ``,`` (e.g. ``seed=1,arm=none,step=last``), a
   value ``last`` keeping the row with the largest number in that column among those the other conditions match;
   no row or more than one is an error;
 - ``FMT`` (``pm``, ``v``, ``csv``; default ``.3f``) is a Python format spec, optionally followed by ``/N`` to divide
-  the number by ``N`` first (``.0f/60``: seconds as minutes);
+  the number by ``N`` first (``.0f/60``: seconds as minutes); an ``e`` or ``E`` spec writes the exponent without
+  its leading zeros (``.1e``: ``5.5e-4``, not ``5.5e-04``);
 - ``{{subtables:FOLDER}}``: the ``table.md`` of each subfolder, each under its name;
 - ``{{headroom}}``: the Atari headroom runs' table, from their ``summary.json`` and ``metrics.csv``.
 
@@ -87,6 +89,8 @@ def _fmt(x: object, fmt: str) -> str:
         x = float(x) / float(divisor)  # type: ignore[arg-type]
     if fmt.endswith("d") and isinstance(x, float) and x.is_integer():
         x = int(x)
+    if fmt.endswith(("e", "E")):  # 5.5e-4 as the prose writes it, not 5.5e-04
+        return re.sub(r"([eE][+-])0+(?=\d)", r"\1", format(x, fmt)).replace("e+", "e").replace("E+", "E")
     return format(x, fmt)
 
 
@@ -96,17 +100,32 @@ def _read(path: str) -> str:
     return (RESULTS / path).read_text()
 
 
+_MISSING = object()
+
+
+def _json_path(node: object, parts: list[str]) -> object:
+    """The item that the ``/``-separated path ``parts`` reaches in ``node``, each step the longest run of parts that
+    is a key of the object there (a key may hold ``/``), or a list index; ``_MISSING`` where none is."""
+    if not parts:
+        return node
+    if isinstance(node, list):
+        try:
+            return _json_path(node[int(parts[0])], parts[1:])
+        except (IndexError, ValueError):
+            return _MISSING
+    if isinstance(node, dict):
+        for n in range(len(parts), 0, -1):
+            if "/".join(parts[:n]) in node:
+                found = _json_path(node["/".join(parts[:n])], parts[n:])
+                if found is not _MISSING:
+                    return found
+    return _MISSING
+
+
 def _json_value(path: str, key: str) -> float:
-    data = json.loads(_read(path))
-    if key in data:
-        node = data[key]
-    else:
-        node = data
-        for part in key.split("/"):
-            try:
-                node = node[int(part)] if isinstance(node, list) else node[part]
-            except (KeyError, IndexError, ValueError, TypeError):
-                raise DirectiveError(f"docs/results/{path} has no key {key!r}") from None
+    node = _json_path(json.loads(_read(path)), key.split("/"))
+    if node is _MISSING:
+        raise DirectiveError(f"docs/results/{path} has no key {key!r}")
     if isinstance(node, bool) or not isinstance(node, (int, float)):
         raise DirectiveError(f"docs/results/{path}: {key!r} is not a number ({node!r})")
     return node
