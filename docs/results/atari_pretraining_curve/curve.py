@@ -52,6 +52,41 @@ def measure(model: ICVF, obs: np.ndarray, actions: np.ndarray, test: np.ndarray,
             "vzz_at_intention": float(v[mid]), "vzz_mean": float(v.mean())}
 
 
+def plot(rows: list[dict], path: Path, random_probe: float | None) -> None:
+    """Three panels against pre-training wall time (hours of one core): V(s, z, z)'s range along the window,
+    phi's feature spread, and the action probe (with the random initialisation's, when given)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hours = [r["train_seconds"] / 3600 for r in rows]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    panels = (("vzz_range", "V(s, z, z) range along the episode"), ("feature_spread", "phi feature spread"),
+              ("action_probe", "action probe (held-out accuracy)"))
+    for ax, (key, title) in zip(axes, panels, strict=True):
+        ax.plot(hours, [r[key] for r in rows], "o-")
+        for h, r in zip(hours, rows, strict=True):
+            ax.annotate(f"{r['steps'] / 1000:g}k", (h, r[key]), fontsize=7, textcoords="offset points", xytext=(2, 4))
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("pre-training hours (one core, after the first 3k steps)")
+    if random_probe is not None:
+        axes[2].axhline(random_probe, color="grey", ls="--", label="random initialisation")
+        axes[2].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    """The curve as a Markdown table (one row per target)."""
+    lines = ["| steps | training wall time (s) | action probe | feature spread | V(s, z, z) range | argmax offset (frames) |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {r['steps']} | {r['train_seconds']:.0f} | {r['action_probe']:.3f} | {r['feature_spread']:.2e} | "
+              f"{r['vzz_range']:.2e} | {r['vzz_argmax_offset']} |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--passive", required=True)
@@ -60,7 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True)
     parser.add_argument("--targets", type=int, nargs="+", required=True)
     parser.add_argument("--window", type=int, default=400)
+    parser.add_argument("--random-probe", type=float, default=None,
+                        help="the random initialisation's action-probe accuracy, drawn as a line")
+    parser.add_argument("--plot-only", action="store_true", help="redraw curve.png and table.md from curve.json")
     args = parser.parse_args(argv)
+    if args.plot_only:
+        rows = json.loads((Path(args.out) / "curve.json").read_text())
+        plot(rows, Path(args.out) / "curve.png", args.random_probe)
+        write_table(rows, Path(args.out) / "table.md")
+        return 0
     th.set_num_threads(1)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
             writer = csv.DictWriter(f, fieldnames=list(rows[-1]))
             writer.writeheader()
             writer.writerows(rows)
+        plot(rows, out / "curve.png", args.random_probe)
+        write_table(rows, out / "table.md")
     return 0
 
 
