@@ -567,6 +567,23 @@ def test_the_algo_option_keeps_iql_keys(tmp_path: Path) -> None:
     assert es.unit_key(no_vf, "none", 0) == es.unit_key(cql, "none", 0)
 
 
+def test_shared_placement_lays_out_every_iql_arm_alike() -> None:
+    """Placement shared gives IQL's arms without phi (none, oracle) one encoder for V, Q and the actor, as the phi
+    arms have, under a key of their own (such units once had three); v_only and behaviour cloning keep three."""
+    values = yaml.safe_load(SMOKE.read_text())
+    values["arms"] = ["none", "oracle", "bc_expert", "icvf_cross"]
+    shared = es.SwapConfig.from_dict({**values, "downstream": {**values["downstream"], "placement": "shared"}})
+    v_only = es.SwapConfig.from_dict({**values, "downstream": {**values["downstream"], "placement": "v_only"}})
+    for arm in ("none", "oracle"):
+        assert es.shares_untrained_encoder(shared, arm) and not es.shares_untrained_encoder(v_only, arm)
+        assert es.unit_learner(shared, arm, 0)[2]["policy_kwargs"]["share_features_extractor"] is True
+        assert "share_features_extractor" not in es.unit_learner(v_only, arm, 0)[2]["policy_kwargs"]
+    for arm in ("bc_expert", "icvf_cross"):  # bc trains its own encoder; a phi arm's layout comes with phi
+        assert not es.shares_untrained_encoder(shared, arm)
+    assert "share_features_extractor" not in es.unit_learner(shared, "bc_expert", 0)[2]["policy_kwargs"]
+    assert es.unit_key(shared, "none", 0) != es.unit_key(v_only, "none", 0)
+
+
 def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
     smoke, cql = es.SwapConfig.from_yaml(SMOKE), es.SwapConfig.from_yaml(CQLSAC_SMOKE)
     assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"

@@ -7,7 +7,9 @@ spent training so far, into ``OUT/curve.csv`` and ``OUT/curve.json``; the checkp
 target, so a stopped run resumes.
 
 Usage: ``python curve.py --passive PASSIVE.npz --probe PROBE.npz --checkpoint CKPT.pt --out DIR
---targets 4500 6000 ...`` (CKPT is trained on in place: pass a copy).
+--targets 4500 6000 ... [--lr LR]`` (CKPT is trained on in place: pass a copy). ``--lr`` continues the
+checkpoint at another Adam learning rate (set before the first target, saved into the checkpoint, so a
+stopped run resumes at it); every row records the rate it trained at.
 """
 
 from __future__ import annotations
@@ -97,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window", type=int, default=400)
     parser.add_argument("--random-probe", type=float, default=None,
                         help="the random initialisation's action-probe accuracy, drawn as a line")
+    parser.add_argument("--lr", type=float, default=None,
+                        help="continue at this learning rate (written into the checkpoint before training)")
     parser.add_argument("--plot-only", action="store_true", help="redraw curve.png and table.md from curve.json")
     args = parser.parse_args(argv)
     if args.plot_only:
@@ -111,12 +115,19 @@ def main(argv: list[str] | None = None) -> int:
     obs, actions, test = probe_split(data, 0.3)
     window = episode_window(data, test, args.window)
     model = ICVF.load(args.checkpoint, dataset=PassiveDataset.from_npz(args.passive), device="cpu")
+    if args.lr is not None and args.lr != model.config.learning_rate:
+        if args.lr <= 0:
+            raise ValueError(f"--lr must be positive, got {args.lr}")
+        model.config.learning_rate = args.lr
+        for group in model.optimizer.param_groups:
+            group["lr"] = args.lr
+        model.save(args.checkpoint)  # so that fit's resume from the checkpoint finds the new rate
     rows_path = out / "curve.json"
     rows = json.loads(rows_path.read_text()) if rows_path.is_file() else []
     trained_s = rows[-1]["train_seconds"] if rows else 0.0
     if not rows:
         rows.append({"steps": int(model.num_timesteps), "train_seconds": 0.0,
-                     **measure(model, obs, actions, test, int(data.action_space.n), window)})
+                     "learning_rate": model.config.learning_rate, **measure(model, obs, actions, test, int(data.action_space.n), window)})
     for target in args.targets:
         if target <= model.num_timesteps:
             continue
@@ -124,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         model.fit(total_steps=target, checkpoint_path=args.checkpoint, checkpoint_interval=500, log_interval=500)
         trained_s += time.perf_counter() - t0
         rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
-                     **measure(model, obs, actions, test, int(data.action_space.n), window)})
+                     "learning_rate": model.config.learning_rate, **measure(model, obs, actions, test, int(data.action_space.n), window)})
         print(json.dumps(rows[-1]), flush=True)
         rows_path.write_text(json.dumps(rows, indent=1))
         with open(out / "curve.csv", "w", newline="") as f:

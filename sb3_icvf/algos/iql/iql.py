@@ -131,10 +131,12 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         target = rewards + self.gamma * (1.0 - dones) * next_v
         return (q - target.unsqueeze(0)).square().mean(dim=1).sum()
 
-    def actor_loss(self, obs: th.Tensor, actions: th.Tensor, advantage: th.Tensor) -> th.Tensor:
-        """Advantage-weighted behaviour cloning: exp(beta A) (clipped) times the BC loss."""
+    def actor_loss(self, obs: th.Tensor, actions: th.Tensor, advantage: th.Tensor,
+                   features: th.Tensor | None = None) -> th.Tensor:
+        """Advantage-weighted behaviour cloning: exp(beta A) (clipped) times the BC loss. ``features``: the shared
+        encoder's output on ``obs`` when the caller has it (the actor reads it detached), so it is not recomputed."""
         weight = th.exp(self.temperature * advantage).clamp(max=self.max_weight)
-        mean = self.policy.actor_mean(obs)
+        mean = self.policy.actor_mean(obs) if features is None else self.policy.actor_mean_from_features(features)
         if self.policy.actor_type == "gaussian":
             log_std = self.policy.actor_log_std()
             bc = (((actions - mean) / log_std.exp()).square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
@@ -163,12 +165,14 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             with th.no_grad():
                 target_q = p.q_values(q_features, data.actions, target=True).min(0).values
                 next_v = p.value(data.next_observations)
-            v = p.value(data.observations)
+            # one shared encoder: its features on the batch serve V, Q and (detached) the actor, one pass not three
+            shared = q_features if p.share_features_extractor else None
+            v = p.value(data.observations) if shared is None else p.value_from_features(shared)
             q = p.q_values(q_features, data.actions)
             v_loss = self.value_loss(v, target_q)
             q_loss = self.critic_loss(q, rewards, dones, next_v)
             advantage = (target_q - v.detach()).detach()
-            pi_loss = self.actor_loss(data.observations, data.actions, advantage)
+            pi_loss = self.actor_loss(data.observations, data.actions, advantage, features=shared)
             extra = self.extra_critic_loss()
             # one backward for all three losses: the actor's parameters are disjoint from V's and Q's
             # (shared features reach the actor detached), so the gradients equal three separate passes

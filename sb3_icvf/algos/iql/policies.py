@@ -186,7 +186,11 @@ class IQLPolicy(BasePolicy):
     # ------------------------------------------------------------------ the three heads
     def value(self, obs: PyTorchObs) -> th.Tensor:
         """V(s), ``(B,)``."""
-        return self.value_net(self.extract_features(obs, self.vf_features_extractor))[0, :, 0]
+        return self.value_from_features(self.extract_features(obs, self.vf_features_extractor))
+
+    def value_from_features(self, features: th.Tensor) -> th.Tensor:
+        """V(s) from V's extractor's output, ``(B,)`` (the shared encoder's, computed once per batch)."""
+        return self.value_net(features)[0, :, 0]
 
     def q_features(self, obs: PyTorchObs) -> th.Tensor:
         return self.extract_features(obs, self.qf_features_extractor)
@@ -198,7 +202,10 @@ class IQLPolicy(BasePolicy):
 
     def actor_mean(self, obs: PyTorchObs) -> th.Tensor:
         """The actor's action in [-1, 1] (tanh), reading shared features detached."""
-        features = self.extract_features(obs, self.pi_features_extractor)
+        return self.actor_mean_from_features(self.extract_features(obs, self.pi_features_extractor))
+
+    def actor_mean_from_features(self, features: th.Tensor) -> th.Tensor:
+        """The actor's action from its extractor's output (detached when the extractor is shared)."""
         if self.share_features_extractor:
             features = features.detach()
         return th.tanh(self.actor_net(features)[0])

@@ -176,6 +176,14 @@ def unit_path(out: Path, arm: str, seed: int) -> Path:
     return out / "runs" / f"{arm}-s{seed}.json"
 
 
+def shares_untrained_encoder(cfg: SwapConfig, arm: str) -> bool:
+    """Whether an IQL arm without phi gets one encoder for V, Q and the actor: placement ``shared`` lays out
+    every arm's learner alike, so ``none`` and ``oracle`` differ from the phi arms only in the encoder's start.
+    Behaviour cloning keeps its own encoder (its actor is the only loss, so a detached encoder would not learn)."""
+    return (unit_algo(cfg.downstream, arm) == "iql" and not pretrains(arm) and ARMS[arm].learner != "bc"
+            and arm_setting(cfg.downstream, arm)["placement"] == "shared")
+
+
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     """The unit's cache key: its settings (only its own algorithm's keywords), data, checkpoint, arm and seed."""
     ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
@@ -186,6 +194,8 @@ def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
         downstream.pop(unread, None)
     if unit_algo(cfg.downstream, arm) == "cqlsac" and isinstance(downstream.get("net_arch"), dict):
         downstream["net_arch"] = {k: v for k, v in downstream["net_arch"].items() if k != "vf"}  # SAC has no V
+    if shares_untrained_encoder(cfg, arm):  # such units once had three encoders: a key of their own
+        downstream["encoder_layout"] = "shared"
     return caching.cache_key("downstream", CACHE_VERSION["downstream"], {
         "downstream": downstream,
         "data": caching.meaningful(cfg.data), "ckpt": ckpt, "arm": caching.meaningful(ARMS[arm]), "seed": seed,
@@ -218,7 +228,8 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     if algo == "cqlsac" and isinstance(net_arch, dict):  # SAC's heads: the actor's and the critics' (no V)
         net_arch = {"pi": net_arch["pi"], "qf": net_arch["qf"]}
     policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
-    if algo == "cqlsac":  # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
+    if algo == "cqlsac" or shares_untrained_encoder(cfg, arm):
+        # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
         policy_kwargs["share_features_extractor"] = True
     extra: dict[str, Any] = {}
     kwargs = dict(dcfg.iql) if algo == "iql" else dict(dcfg.cqlsac)

@@ -586,6 +586,39 @@ def test_iql_shared_extractor_is_not_moved_by_the_actor(datasets):
     assert all(changed(before, extractor).values())
 
 
+def test_iql_shared_extractor_step_equals_three_passes(datasets):
+    """With one shared encoder a step computes its features once for V, Q and the actor (detached); the update
+    equals the one made by three separate passes of the encoder (the reference written out here)."""
+    import copy
+
+    pk = {"features_extractor_class": LinearExtractor, "share_features_extractor": True}
+    model = quiet(make_model("iql", dataset=datasets["iql"], policy_kwargs=pk))
+    reference = copy.deepcopy(model)
+    np.random.seed(3)
+    th.manual_seed(3)
+    model.train(1, BATCH)
+    np.random.seed(3)
+    th.manual_seed(3)
+    r, p = reference, reference.policy
+    data = r.replay_buffer.sample(BATCH)
+    rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
+    q_features = p.q_features(data.observations)
+    with th.no_grad():
+        target_q = p.q_values(q_features, data.actions, target=True).min(0).values
+        next_v = p.value(data.next_observations)
+    v = p.value(data.observations)
+    loss = (r.value_loss(v, target_q) + r.critic_loss(p.q_values(q_features, data.actions), rewards, dones, next_v)
+            + r.actor_loss(data.observations, data.actions, (target_q - v).detach()))
+    p.critic_optimizer.zero_grad(set_to_none=True)
+    p.actor_optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    p.critic_optimizer.step()
+    p.actor_optimizer.step()
+    for (name, a), b in zip(model.policy.named_parameters(), p.parameters(), strict=True):
+        if "target" not in name:
+            th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
+
+
 # ------------------------------------------------------------------------------------------------ CQL
 
 
