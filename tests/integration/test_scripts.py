@@ -183,3 +183,14 @@ def test_representation_spread_script(tmp_path, capsys):
     with pytest.raises(SystemExit):
         spread_main(["--data", str(tmp_path / "missing.npz"), str(ckpts[0])])
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_bench_step_parts_smoke(tmp_path):
+    from scripts.bench_step_parts import PARTS, main
+
+    out = tmp_path / "parts.json"
+    res = main(["--smoke", "--json", str(out)])
+    data = json.loads(out.read_text())
+    assert data == pytest.approx(res)
+    assert sum(data[f"{p}_share"] for p in PARTS) == pytest.approx(1.0)
+    assert all(data[f"{p}_ms"] > 0 for p in PARTS) and data["pad"] == 4
