@@ -589,3 +589,22 @@ def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
     assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"
     assert (cql.arms, cql.seeds, cql.data, cql.pretrain) == (smoke.arms, smoke.seeds, smoke.data, smoke.pretrain)
     assert es.pretrain_path(cql, "icvf_cross", 0) == es.pretrain_path(smoke, "icvf_cross", 0)  # one pre-training
+
+
+def test_state_twin_is_the_frames_episodes_as_state(tmp_path: Path) -> None:
+    """Pixels probes can target the true state: the State twin holds the same episodes row for row (the same
+    actions), collected into the cache; other episodes are an error naming the problem."""
+    cfg = es.SwapConfig.from_dict({"arms": ["none"], "cache_dir": str(tmp_path), "data": {
+        "obs": "Pixels", "render_size": 36, "frames": 240}})
+    for spec in es.collect_specs(cfg.data, "Gripper"):
+        es.collect_one(tmp_path, spec)
+    _, frames = es.load_embodiment(tmp_path, cfg.data, "Gripper")
+    twin = es.state_twin(cfg, frames)
+    assert len(twin) == len(frames) and twin.observation_space.shape == (17,)
+    np.testing.assert_array_equal(np.asarray(twin.actions), np.asarray(frames.actions))
+    targets = es.state_targets(twin.get(np.arange(5))["observations"])
+    assert targets["robot_xy"].shape == (5, 2) and targets["debris_to_goal"].shape == (5,)
+    other = es.SwapConfig.from_dict({"arms": ["none"], "cache_dir": str(tmp_path), "data": {
+        "obs": "Pixels", "render_size": 36, "frames": 240, "seed": 7}})
+    with pytest.raises(ValueError, match="other episodes than its frames"):
+        es.state_twin(other, frames)

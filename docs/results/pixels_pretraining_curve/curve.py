@@ -2,9 +2,11 @@
 config's ``pretrain`` settings, e.g. ``--set pretrain.icvf.learning_rate=3e-4``) to each of ``--targets``
 gradient steps and, at each, run the swap's own probes on the Gripper data: the value-head probe (an MLP shaped
 like V's head, trained for ``--probe-steps`` on the discounted returns from frozen phi, raw and standardised)
-and the ridge return probe, for phi and for an untrained encoder of the same shape. One row per target, with
+and ridge probes of the returns and of the state a policy must read (debris to goal, robot position, heading,
+debris positions: for frames, from the State twin of the Gripper data, the same episodes collected as State),
+for phi and for an untrained encoder of the same shape. One row per target, with
 the wall time spent training so far, into ``OUT/curve.csv`` and ``OUT/curve.json``; the checkpoint is saved
-at every target (and every 500 steps), so a stopped run resumes.
+at every target (and every 500 steps), so a stopped run resumes, and copied to ``CKPT-<steps>.pt`` at each.
 
 Usage: ``python curve.py --config embodiment_swap_pixels_headroom --out DIR --checkpoint CKPT.pt
 --targets 2500 5000 10000 [--arm icvf_cross] [--set KEY=VALUE ...]`` (the data is collected into the config's
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -36,20 +39,22 @@ from sb3_icvf.experiments.embodiment_swap import (
 )
 from sb3_icvf.experiments.framework.config import load_config
 
-KEYS = ("value_head_r2", "value_head_r2_standardised", "random_value_head_r2", "random_value_head_r2_standardised",
-        "ridge_return_r2", "random_ridge_return_r2", "feature_std", "random_feature_std")
+STATE_TARGETS = ("debris_to_goal", "robot_xy", "heading", "debris_xy")
 
 
 def measure(cfg: SwapConfig, arm: str, ckpt: str, probe_steps: int) -> dict[str, float]:
     """The value-head and ridge return probes of ``arm``'s phi at ``ckpt`` and of the untrained encoder."""
     head = value_head_probe(cfg, {arm: ckpt}, steps=probe_steps)
-    ridge = run_probes(cfg, {arm: ckpt})
-    return {"value_head_r2": head[f"{arm}_mlp_return_r2"],
-            "value_head_r2_standardised": head[f"{arm}_mlp_return_r2_standardised"],
-            "random_value_head_r2": head["random_init_mlp_return_r2"],
-            "random_value_head_r2_standardised": head["random_init_mlp_return_r2_standardised"],
-            "ridge_return_r2": ridge[f"{arm}_return_r2"], "random_ridge_return_r2": ridge["random_init_return_r2"],
-            "feature_std": head[f"{arm}_feature_std"], "random_feature_std": head["random_init_feature_std"]}
+    ridge = run_probes(cfg, {arm: ckpt}, pixel_state_targets=True)
+    row = {"value_head_r2": head[f"{arm}_mlp_return_r2"],
+           "value_head_r2_standardised": head[f"{arm}_mlp_return_r2_standardised"],
+           "random_value_head_r2": head["random_init_mlp_return_r2"],
+           "random_value_head_r2_standardised": head["random_init_mlp_return_r2_standardised"],
+           "feature_std": head[f"{arm}_feature_std"], "random_feature_std": head["random_init_feature_std"]}
+    for target in ("return", *STATE_TARGETS):  # the ridge probes: returns, and the state a policy must read
+        row[f"ridge_{target}_r2"] = ridge[f"{arm}_{target}_r2"]
+        row[f"random_ridge_{target}_r2"] = ridge[f"random_init_{target}_r2"]
+    return row
 
 
 def plot(runs: dict[str, list[dict]], path: Path) -> None:
@@ -145,12 +150,13 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         model.fit(total_steps=target, checkpoint_path=ckpt, checkpoint_interval=500, log_interval=500)
         trained_s += time.perf_counter() - t0
+        shutil.copyfile(ckpt, ckpt.with_name(f"{ckpt.stem}-{model.num_timesteps}{ckpt.suffix}"))  # one per target
         rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
                      **measure(cfg, args.arm, str(ckpt), args.probe_steps)})
         print(json.dumps(rows[-1]), flush=True)
         rows_path.write_text(json.dumps(state, indent=1))
         with open(out / "curve.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["steps", "train_seconds", *KEYS])
+            writer = csv.DictWriter(f, fieldnames=list(rows[-1]))
             writer.writeheader()
             writer.writerows(rows)
         plot({out.name: rows}, out / "curve.png")

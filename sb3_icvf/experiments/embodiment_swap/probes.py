@@ -49,22 +49,48 @@ def _random_init_features(ckpts: dict[str, str], space: Any, raw: np.ndarray) ->
     return rand.representation(raw)
 
 
-def run_probes(cfg: SwapConfig, ckpts: dict[str, str]) -> dict[str, float]:
-    """Held-out R^2 of ridge probes of the Gripper data's returns and debris heights from phi(s)."""
+def state_targets(states: np.ndarray) -> dict[str, np.ndarray]:
+    """The shared layout's slots (see SweepToTopEnv) a policy must read, as probe targets."""
+    obs = np.asarray(states, dtype=np.float64)
+    return {"debris_to_goal": obs[:, 13:16].sum(1), "robot_xy": obs[:, 0:2], "heading": obs[:, 8:10],
+            "debris_xy": obs[:, 2:8]}
+
+
+def state_twin(cfg: SwapConfig, mixed: OfflineDataset) -> OfflineDataset:
+    """The Gripper's State data collected with the seeds and policies of ``cfg``'s frames (collected into the
+    cache when absent): the same episodes row for row, so Pixels probes can target the true state. The
+    actions are compared to ``mixed``'s; a mismatch is an error naming it."""
+    import dataclasses
+
+    from sb3_icvf.experiments.embodiment_swap.stages import collect_one, collect_specs
+
+    if cfg.data.state_layout != "shared":
+        raise ValueError(f"state probes read the shared state layout, got data.state_layout {cfg.data.state_layout!r}")
+    data = dataclasses.replace(cfg.data, obs="State")
+    for spec in collect_specs(data, TARGET):
+        collect_one(Path(cfg.cache_dir), spec)
+    _, twin = load_embodiment(Path(cfg.cache_dir), data, TARGET)
+    if len(twin) != len(mixed) or not np.array_equal(np.asarray(twin.actions), np.asarray(mixed.actions)):
+        raise ValueError("the State twin of the Gripper data has other episodes than its frames (lengths "
+                         f"{len(twin)} and {len(mixed)}, or other actions): the collection is not reproducible")
+    return twin
+
+
+def run_probes(cfg: SwapConfig, ckpts: dict[str, str], *, pixel_state_targets: bool = False) -> dict[str, float]:
+    """Held-out R^2 of ridge probes of the Gripper data's returns and (State; Pixels with
+    ``pixel_state_targets``, from the State twin of its frames) the state a policy must read, from phi(s)."""
 
     from sb3_icvf.baselines import load_pretrainer
 
     mixed, keep, test, raw = _probe_rows(cfg)
     targets = {"return": discounted_returns(mixed, 0.99)[keep]}
-    if cfg.data.obs == "State":  # the shared layout's slots (see SweepToTopEnv): what a policy must read
-        obs = raw.astype(np.float64)  # (frames are never copied to float: only State rows are)
-        targets["debris_to_goal"] = obs[:, 13:16].sum(1)
-        targets["robot_xy"] = obs[:, 0:2]
-        targets["heading"] = obs[:, 8:10]
-        targets["debris_xy"] = obs[:, 2:8]
+    if cfg.data.obs == "State":  # (frames are never copied to float: only State rows are)
+        targets.update(state_targets(raw))
+    elif pixel_state_targets:
+        targets.update(state_targets(state_twin(cfg, mixed).get(keep)["observations"]))
     feats: dict[str, np.ndarray] = {}
     if cfg.data.obs == "State":
-        feats["raw_state"] = obs
+        feats["raw_state"] = raw.astype(np.float64)
     if ckpts:
         feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
     for arm, path in ckpts.items():
