@@ -35,6 +35,7 @@ from sb3_icvf.experiments.embodiment_swap import (
     passive_frames,
     pretrains,
     run_probes,
+    value_head_layers,
     value_head_probe,
 )
 from sb3_icvf.experiments.framework.config import load_config
@@ -125,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                          f"{sorted(a for a in ARMS if pretrains(a))}")
     th.set_num_threads(1)
     cfg = load_config(SwapConfig, resolve_experiment_config(args.config), args.overrides)
+    value_head_layers(cfg)  # a config without V's head fails here, not after the first target's training
     bodies = sorted({TARGET, *(ARMS[args.arm].passive or ())})
     for body in bodies:
         for spec in collect_specs(cfg.data, body):
@@ -143,14 +145,21 @@ def main(argv: list[str] | None = None) -> int:
     state = json.loads(rows_path.read_text()) if rows_path.is_file() else {
         "config": args.config, "overrides": args.overrides, "arm": args.arm, "settings": settings, "rows": []}
     rows = state["rows"]
+    # training time so far: the last row's, or the one written when a target was reached but not yet measured
     trained_s = rows[-1]["train_seconds"] if rows else 0.0
+    pending = state.get("trained")
+    if pending and pending["steps"] == model.num_timesteps and pending["seconds"] > trained_s:
+        trained_s = pending["seconds"]
     for target in args.targets:
-        if target <= model.num_timesteps:
-            continue
-        t0 = time.perf_counter()
-        model.fit(total_steps=target, checkpoint_path=ckpt, checkpoint_interval=500, log_interval=500)
-        trained_s += time.perf_counter() - t0
-        shutil.copyfile(ckpt, ckpt.with_name(f"{ckpt.stem}-{model.num_timesteps}{ckpt.suffix}"))  # one per target
+        if (rows and rows[-1]["steps"] >= target) or model.num_timesteps > target:
+            continue  # measured already, or passed (a checkpoint beyond it)
+        if model.num_timesteps < target:
+            t0 = time.perf_counter()
+            model.fit(total_steps=target, checkpoint_path=ckpt, checkpoint_interval=500, log_interval=500)
+            trained_s += time.perf_counter() - t0
+            state["trained"] = {"steps": int(model.num_timesteps), "seconds": round(trained_s, 1)}
+            rows_path.write_text(json.dumps(state, indent=1))  # so a crash while measuring keeps the time
+            shutil.copyfile(ckpt, ckpt.with_name(f"{ckpt.stem}-{model.num_timesteps}{ckpt.suffix}"))  # per target
         rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
                      **measure(cfg, args.arm, str(ckpt), args.probe_steps)})
         print(json.dumps(rows[-1]), flush=True)

@@ -57,6 +57,7 @@ from sb3_icvf.experiments.embodiment_swap.probes import (
     state_targets,
     state_twin,
     trained_unit_probe,
+    value_head_layers,
     value_head_probe,
 )
 from sb3_icvf.experiments.embodiment_swap.report import (
@@ -98,5 +99,5 @@ __all__ = [
     "labelled_data", "load_embodiment", "make_env", "passive_frames", "plot_curves", "plot_vzz", "pretrain_key",
     "pretrain_one", "pretrain_path", "pretrains", "read_metrics", "register_arm", "run_embodiment_swap",
     "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe", "unit_algo", "unit_key", "unit_learner", "unit_partial",
-    "unit_path", "value_head_probe",
+    "unit_path", "value_head_layers", "value_head_probe",
 ]

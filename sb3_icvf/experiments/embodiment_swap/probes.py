@@ -102,6 +102,16 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str], *, pixel_state_targets: b
     return out
 
 
+def value_head_layers(cfg: SwapConfig) -> tuple[int, ...]:
+    """The hidden layers of V's head (``downstream.net_arch``'s ``vf``), which the value-head probe copies; a
+    ValueError when the config has none (a CQLSAC net_arch of ``pi`` and ``qf`` only)."""
+    arch = cfg.downstream.net_arch
+    if isinstance(arch, dict) and "vf" not in arch:
+        raise ValueError(f"the value-head probe copies V's head, but downstream.net_arch has no vf entry ({arch}); "
+                         "set downstream.net_arch.vf (e.g. [256, 256])")
+    return tuple(int(h) for h in (arch["vf"] if isinstance(arch, dict) else arch))
+
+
 def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | None = None,
                      end_to_end: bool = False) -> dict[str, float]:
     """Can V's head read the value from a frozen phi in IQL's budget? An MLP shaped like V's head (its
@@ -124,8 +134,7 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
         feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
     for arm, path in ckpts.items():
         feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
-    arch = cfg.downstream.net_arch
-    hidden = tuple(int(h) for h in (arch["vf"] if isinstance(arch, dict) else arch))
+    hidden = value_head_layers(cfg)
     lr = float(cfg.downstream.iql.get("learning_rate", 3e-4))
     n = int(steps if steps is not None else cfg.downstream.steps)
     out: dict[str, float] = {}
