@@ -26,6 +26,16 @@ def test_pixels_pretraining_curve_trains_probes_resumes_and_redraws(tmp_path: Pa
     assert (out / "curve.png").is_file() and (out / "table.md").read_text().count("\n") == 4
     bad = subprocess.run([*base, "--targets", "10", "--arm", "none"], cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode != 0 and "pre-trains nothing" in bad.stderr
-    no_v = subprocess.run([*base, "--targets", "10", "--set", "downstream.net_arch={pi: [8], qf: [8]}"], cwd=ROOT,
-                          capture_output=True, text=True)
-    assert no_v.returncode != 0 and "no vf entry" in no_v.stderr
+
+
+def test_value_head_probe_needs_vs_head() -> None:
+    import pytest
+
+    from sb3_icvf.experiments import embodiment_swap as es
+
+    cfg = es.SwapConfig.from_dict({"arms": ["none"], "downstream": {
+        "algo": "cqlsac", "net_arch": {"pi": [8], "qf": [8]}}})
+    with pytest.raises(ValueError, match="no vf entry"):
+        es.value_head_layers(cfg)
+    iql = es.SwapConfig.from_dict({"arms": ["none"], "downstream": {"net_arch": {"pi": [8], "qf": [8], "vf": [4, 5]}}})
+    assert es.value_head_layers(iql) == (4, 5)
