@@ -201,9 +201,12 @@ def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path, algo: str) -> None
     values["pretrain"].update(steps=3, icvf={"augmentation": {"pad": 4}, "batch_size": 8})
     values["downstream"].update(transitions=100, steps=4, eval_interval=2, eval_episodes=1,
                                 net_arch=[16], iql={"batch_size": 8})
-    if algo == "cqlsac":
+    if algo == "cqlsac":  # the config's learner
         values["downstream"].update(algo="cqlsac", cqlsac={"batch_size": 8, "cql_n_actions": 2})
+    else:
+        values["downstream"].update(algo="iql", cqlsac={})
     cfg = es.SwapConfig.from_dict(values)
+    assert cfg.downstream.algo == algo
     out = tmp_path / "out"
     es.run_embodiment_swap(cfg, out, log=lambda _: None)
     summary = json.loads((out / "summary.json").read_text())

@@ -1,6 +1,7 @@
 # The Pixels run at the paper's sizes, for a GPU: 64 x 64 RGB frames, IMPALA encoder (the release's image
-# config), the paper's XMagical setting downstream. On a CPU only its first steps are practical
-# (`--set`-free check: scripts/embodiment_swap.py --config ... with a copy at tiny sizes).
+# config), the paper's XMagical setting downstream: CQLSAC with the encoder shared by the critics and the
+# actor (the actor reads it detached), initialised from phi and regularised with the ICVF loss at alpha 10.
+# On a CPU only its first steps are practical (`--set downstream.steps=...` and smaller sizes for a check).
 name: embodiment_swap_pixels
 seeds: [0, 1, 2]
 arms: [none, icvf_same, icvf_cross, oracle, bc_expert]
@@ -18,6 +19,8 @@ pretrain:
   per_seed: true
   icvf: {augmentation: {pad: 4}}
 downstream:
+  algo: cqlsac
+  cqlsac: {batch_size: 64, learning_rate: 0.0003, cql_alpha: 5.0, cql_n_actions: 10}
   transitions: 10000
   steps: 100000
   eval_interval: 10000
@@ -25,5 +28,4 @@ downstream:
   mode: regularised
   placement: shared
   alpha: 10.0
-  net_arch: {pi: [512, 512, 512], qf: [256, 256], vf: [256, 256]}
-  iql: {learning_rate: 0.0003, actor_lr_schedule: cosine}
+  net_arch: {pi: [256, 256], qf: [256, 256], vf: [256, 256]}   # vf: the bc arm's IQL (and V-head probes)
