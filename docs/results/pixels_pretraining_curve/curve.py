@@ -66,9 +66,15 @@ def plot(runs: dict[str, list[dict]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    panels = (("value_head_r2_standardised", "value-head probe R^2 (standardised phi)"),
-              ("ridge_return_r2", "ridge return probe R^2"))
+    panels = [("value_head_r2_standardised", "value-head probe R^2 (standardised phi)"),
+              ("ridge_return_r2", "ridge return probe R^2")]
+    first = next(iter(runs.values()))
+    panels += [(f"ridge_{t}_r2", f"ridge {t.replace('_', ' ')} probe R^2") for t in ("robot_xy", "heading")
+               if f"ridge_{t}_r2" in first[0]]
+    cols = 2 if len(panels) > 2 else len(panels)
+    rows_ = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(5.2 * cols, 3.6 * rows_), squeeze=False)
+    axes = axes.ravel()
     for ax, (key, title) in zip(axes, panels, strict=True):
         for label, rows in runs.items():
             hours = [r["train_seconds"] / 3600 for r in rows]
@@ -76,7 +82,6 @@ def plot(runs: dict[str, list[dict]], path: Path) -> None:
             for h, r in zip(hours, rows, strict=True):
                 ax.annotate(f"{r['steps'] / 1000:g}k", (h, r[key]), fontsize=7, textcoords="offset points",
                             xytext=(2, 4))
-        first = next(iter(runs.values()))
         ax.axhline(first[0]["random_" + key], color="grey", ls="--", label="untrained encoder")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("pre-training hours (one core)")
