@@ -62,7 +62,8 @@ PAGES: dict[str, Page] = {
         "Embodiment swap: pre-train on other bodies, learn the Gripper",
         ("embodiment_swap_state", "embodiment_swap_ablation", "embodiment_swap_raw_scout", "embodiment_swap_state_raw",
          "embodiment_swap_state_t3", "embodiment_swap_state_t1", "embodiment_swap_pixels_cpu",
-         "embodiment_swap_pixels_ft_scout", "embodiment_swap_pixels_headroom", "value_head_probe", "trained_unit_probe")),
+         "embodiment_swap_pixels_ft_scout", "embodiment_swap_pixels_headroom", "pixels_pretraining_curve", "value_head_probe",
+         "trained_unit_probe")),
     "maze": Page(
         "Mazes: the paper's AntMaze protocol, and PointMaze on 2 cores",
         ("antmaze_cpu", "antmaze_oracle_steps", "antmaze_oracle_diagnostics", "antmaze_large_scout",

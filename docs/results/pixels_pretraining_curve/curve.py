@@ -100,6 +100,12 @@ def write_table(rows: list[dict], path: Path) -> None:
               f"{r['random_value_head_r2']:.3f} | {r['ridge_return_r2']:.3f} | {r['random_ridge_return_r2']:.3f} |"
               for r in rows]
     path.write_text("\n".join(lines) + "\n")
+    if f"ridge_{STATE_TARGETS[0]}_r2" in rows[0]:  # the state probes: phi / the untrained encoder, per target
+        lines = ["| steps | " + " | ".join(t.replace("_", " ") for t in STATE_TARGETS) + " |",
+                 "|---|" + "---|" * len(STATE_TARGETS)]
+        lines += [f"| {r['steps']} | " + " | ".join(f"{r[f'ridge_{t}_r2']:.3f} / {r[f'random_ridge_{t}_r2']:.3f}"
+                                                    for t in STATE_TARGETS) + " |" for r in rows]
+        path.with_name("state_probes.md").write_text("\n".join(lines) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
