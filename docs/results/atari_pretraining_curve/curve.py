@@ -71,7 +71,9 @@ def plot(rows: list[dict], path: Path, random_probe: float | None) -> None:
         for h, r in zip(hours, rows, strict=True):
             ax.annotate(f"{r['steps'] / 1000:g}k", (h, r[key]), fontsize=7, textcoords="offset points", xytext=(2, 4))
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("pre-training hours (one core, after the first 3k steps)")
+        start = rows[0]["steps"]
+        ax.set_xlabel(f"pre-training hours (one core, after the first {start:,} steps)" if start
+                      else "pre-training hours (one core)")
     if random_probe is not None:
         axes[2].axhline(random_probe, color="grey", ls="--", label="random initialisation")
         axes[2].legend(fontsize=7)
