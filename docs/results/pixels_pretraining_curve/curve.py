@@ -11,7 +11,7 @@ at every target (and every 500 steps), so a stopped run resumes, and copied to `
 Usage: ``python curve.py --config embodiment_swap_pixels_headroom --out DIR --checkpoint CKPT.pt
 --targets 2500 5000 10000 [--arm icvf_cross] [--set KEY=VALUE ...]`` (the data is collected into the config's
 cache when absent); ``--plot-only`` redraws ``curve.png`` and ``table.md`` from ``curve.json``, overlaying
-other runs' folders given with ``--compare LABEL=DIR``.
+other runs' folders given with ``--compare LABEL=DIR`` (into ``--figure PATH`` when given).
 """
 
 from __future__ import annotations
@@ -59,18 +59,18 @@ def measure(cfg: SwapConfig, arm: str, ckpt: str, probe_steps: int) -> dict[str,
 
 
 def plot(runs: dict[str, list[dict]], path: Path) -> None:
-    """Standardised value-head R^2 and ridge return R^2 against training hours (one core), one line per run,
-    the untrained encoder's as a dashed line."""
+    """The value-head probe (standardised and as is), the ridge return probe and (frames) the heading probe
+    against training hours (one core), one line per run, the untrained encoder's as a dashed line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     panels = [("value_head_r2_standardised", "value-head probe R^2 (standardised phi)"),
-              ("ridge_return_r2", "ridge return probe R^2")]
+              ("value_head_r2", "value-head probe R^2 (phi as is)"), ("ridge_return_r2", "ridge return probe R^2")]
     first = next(iter(runs.values()))
-    panels += [(f"ridge_{t}_r2", f"ridge {t.replace('_', ' ')} probe R^2") for t in ("robot_xy", "heading")
-               if f"ridge_{t}_r2" in first[0]]
+    if "ridge_heading_r2" in first[0]:
+        panels.append(("ridge_heading_r2", "ridge heading probe R^2"))
     cols = 2 if len(panels) > 2 else len(panels)
     rows_ = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows_, cols, figsize=(5.2 * cols, 3.6 * rows_), squeeze=False)
@@ -120,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plot-only", action="store_true")
     parser.add_argument("--compare", action="append", default=[], metavar="LABEL=DIR",
                         help="with --plot-only: another run's folder drawn beside this one")
+    parser.add_argument("--figure", default=None, help="with --plot-only: draw here instead of OUT/curve.png "
+                        "(and leave OUT's table alone)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     if args.plot_only:
@@ -127,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         for item in args.compare:
             label, _, folder = item.partition("=")
             runs[label] = json.loads((Path(folder) / "curve.json").read_text())["rows"]
-        plot(runs, out / "curve.png")
-        write_table(runs[out.name], out / "table.md")
+        plot(runs, Path(args.figure) if args.figure else out / "curve.png")
+        if not args.figure:
+            write_table(runs[out.name], out / "table.md")
         return 0
     if not args.targets or args.checkpoint is None:
         parser.error("--targets and --checkpoint are needed to train")
