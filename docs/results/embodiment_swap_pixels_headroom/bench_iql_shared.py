@@ -1,5 +1,5 @@
 """IQL gradient steps/s with one shared Nature CNN on 48 x 48 RGB frames (the headroom scout's ``iql_shared``
-learner: batch 256, net_arch 256 x 256, one thread), timed in this process for the code on ``sys.path``; run it
+learner: batch 256, net_arch 256 x 256, one thread), timed in this process for the sb3_icvf this interpreter imports; run it
 alternately from two checkouts for an A/B. Prints one line and appends a JSON row to ``--json``.
 
 Usage: ``python bench_iql_shared.py --label new --json ab.json [--steps 30] [--separate]``; then
