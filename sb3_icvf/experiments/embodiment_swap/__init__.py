@@ -98,6 +98,6 @@ __all__ = [
     "data_path", "discounted_returns", "downstream_one", "episode_steps", "evaluate", "finished_units",
     "labelled_data", "load_embodiment", "make_env", "passive_frames", "plot_curves", "plot_vzz", "pretrain_key",
     "pretrain_one", "pretrain_path", "pretrains", "read_metrics", "register_arm", "run_embodiment_swap",
-    "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe", "unit_algo", "unit_key", "unit_learner", "unit_partial",
-    "unit_path", "value_head_layers", "value_head_probe",
+    "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe",
+    "unit_algo", "unit_key", "unit_learner", "unit_partial", "unit_path", "value_head_layers", "value_head_probe",
 ]

@@ -66,6 +66,8 @@ class DownstreamConfig:
     eval_episodes: int = 50
     eval_seed: int = 10_000_000  #: first episode seed of the evaluation (no dataset uses these seeds)
     mode: str = "regularised"
+    #: "shared": one encoder for V, Q and the actor in every IQL arm (phi's when pre-trained; the actor reads it
+    #: detached; behaviour cloning keeps its own); "v_only": phi in V, Q and the actor with their own encoders
     placement: str = "shared"
     alpha: float = 10.0
     net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf

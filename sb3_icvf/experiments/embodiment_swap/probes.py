@@ -268,5 +268,6 @@ def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
 
 
 __all__ = [
-    "discounted_returns", "plot_vzz", "run_probes", "trained_unit_probe", "value_head_probe"
+    "discounted_returns", "plot_vzz", "run_probes", "state_targets", "state_twin", "trained_unit_probe",
+    "value_head_layers", "value_head_probe"
 ]

@@ -297,5 +297,6 @@ def downstream_one(cfg_dict: dict[str, Any], out: str, arm: str, seed: int) -> d
 __all__ = [
     "CACHE_VERSION", "build_unit", "check_layout", "collect_one", "collect_specs", "data_path", "downstream_one",
     "episode_steps", "evaluate", "labelled_data", "load_embodiment", "make_env", "passive_frames", "pretrain_key",
-    "pretrain_one", "pretrain_path", "unit_key", "unit_learner", "unit_partial", "unit_path"
+    "pretrain_one", "pretrain_path", "shares_untrained_encoder", "unit_key", "unit_learner", "unit_partial",
+    "unit_path"
 ]
