@@ -41,6 +41,9 @@ class ICVFConfig(PretrainConfig):
     variant: str = "multilinear"  # "multilinear", "no_intent" (single-intent ablation) or "monolithic"
     ensemble_size: int = 2  # independent value networks, evaluated as one batched module
     final_activation: bool = True  # ReLU after the last layer of phi/psi/T (release: on)
+    # phi, psi and T as GELU + LayerNorm MLPs (the release's use_layer_norm, off there too): every activated
+    # layer renormalised per frame, which changes how phi's scale trains (tried against Atari's flat phi)
+    layer_norm: bool = False
     gamma: float = 0.99  # discount
     expectile: float = 0.9  # weight of transitions with non-negative intention advantage
     tau: float = 0.005  # Polyak rate of the target network, every step
@@ -101,7 +104,8 @@ def build_network(config: ICVFConfig, observation_space: gym.spaces.Box) -> Mult
     """The value network a config describes, for observations of ``observation_space``."""
     encoder, enc_dim = build_encoder(config.encoder, observation_space, **config.encoder_kwargs)
     return build_value_network(
-        config.variant, encoder, enc_dim, config.hidden_dims, config.ensemble_size, config.final_activation
+        config.variant, encoder, enc_dim, config.hidden_dims, config.ensemble_size, config.final_activation,
+        config.layer_norm,
     )
 
 

@@ -22,7 +22,8 @@ class MultilinearICVF(nn.Module):
 
     As the authors' release: phi, psi and T are ReLU MLPs (``hidden_dims``, d = last entry), A and
     B dense ``d x d`` layers with bias, all per ensemble member. ``intent=False`` gives the
-    no-intent ablation (T(z) fixed to ones, no T network).
+    no-intent ablation (T(z) fixed to ones, no T network); ``layer_norm=True`` the release's
+    ``use_layer_norm`` (phi, psi and T as GELU + LayerNorm MLPs).
     """
 
     def __init__(
@@ -33,6 +34,7 @@ class MultilinearICVF(nn.Module):
         ensemble_size: int = 2,
         final_activation: bool = True,
         intent: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         self.encoder = encoder
@@ -40,9 +42,9 @@ class MultilinearICVF(nn.Module):
         self.intent = intent
         d = int(hidden_dims[-1])
         self.features_dim = d
-        self.phi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation)
-        self.psi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation)
-        self.T = EnsembleMLP(d, hidden_dims, ensemble_size, final_activation) if intent else None
+        self.phi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation, layer_norm)
+        self.psi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation, layer_norm)
+        self.T = EnsembleMLP(d, hidden_dims, ensemble_size, final_activation, layer_norm) if intent else None
         self.A = EnsembleLinear(d, d, ensemble_size)
         self.B = EnsembleLinear(d, d, ensemble_size)
 
@@ -96,7 +98,7 @@ class MultilinearICVF(nn.Module):
 class MonolithicICVF(nn.Module):
     """The paper's black-box ablation ``V(s, s+, z) = f(phi(s), s+, z)``: phi(s) an MLP on the encoder
     output (the representation handed downstream), f one MLP per member on ``concat(phi(s), enc(s+),
-    enc(s_z))`` -> scalar."""
+    enc(s_z))`` -> scalar. ``layer_norm`` applies to phi only."""
 
     def __init__(
         self,
@@ -105,11 +107,12 @@ class MonolithicICVF(nn.Module):
         hidden_dims: Sequence[int],
         ensemble_size: int = 2,
         final_activation: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         self.encoder = encoder
         self.ensemble_size = ensemble_size
-        self.phi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation)
+        self.phi = EnsembleMLP(encoder_dim, hidden_dims, ensemble_size, final_activation, layer_norm)
         self.features_dim = self.phi.out_dim
         self.net = EnsembleMLP(self.features_dim + 2 * encoder_dim, [*hidden_dims, 1], ensemble_size,
                                final_activation=False)
@@ -154,14 +157,16 @@ def build_value_network(
     hidden_dims: Sequence[int],
     ensemble_size: int,
     final_activation: bool,
+    layer_norm: bool = False,
 ) -> MultilinearICVF | MonolithicICVF:
     """Construct the ICVF value network named by ``variant``."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown ICVF variant {variant!r}; valid variants: {VARIANTS}")
     if variant == "monolithic":
-        return MonolithicICVF(encoder, encoder_dim, hidden_dims, ensemble_size, final_activation)
+        return MonolithicICVF(encoder, encoder_dim, hidden_dims, ensemble_size, final_activation, layer_norm)
     return MultilinearICVF(
-        encoder, encoder_dim, hidden_dims, ensemble_size, final_activation, intent=variant == "multilinear"
+        encoder, encoder_dim, hidden_dims, ensemble_size, final_activation, intent=variant == "multilinear",
+        layer_norm=layer_norm,
     )
 
 

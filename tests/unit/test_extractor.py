@@ -423,6 +423,24 @@ def test_monolithic_checkpoint_gives_its_phi(tmp_path) -> None:
     np.testing.assert_allclose(ex(th.as_tensor(obs)).detach().numpy(), model.representation(obs), atol=1e-6)
 
 
+def test_layer_norm_checkpoint_gives_its_phi_and_survives_save_and_load(tmp_path) -> None:
+    """A GELU + LayerNorm ICVF (``layer_norm``) reaches a learner with its norms, through a saved zip too."""
+    ckpt = _train_checkpoint(tmp_path / "ln.pt", _vectors(160, 3), 40, layer_norm=True)
+    model = ICVF.load(ckpt)
+    assert model.config.layer_norm and len(model.network.phi.norm_weights) == len(model.config.hidden_dims)
+    ex = PretrainedFeaturesExtractor(gym.spaces.Box(-1, 1, (3,), np.float32), checkpoint=ckpt)
+    obs = _vectors(5, 3, seed=9)
+    np.testing.assert_allclose(ex(th.as_tensor(obs)).detach().numpy(), model.representation(obs), atol=1e-6)
+    assert any("norm_weights" in k for k in ex.state_dict())
+    sac = SAC("MlpPolicy", "Pendulum-v1", policy_kwargs=pretrained_policy_kwargs(ckpt), learning_starts=0,
+              buffer_size=200, batch_size=16, device="cpu")
+    sac.learn(8)
+    sac.save(tmp_path / "sac.zip")
+    loaded = SAC.load(tmp_path / "sac.zip", device="cpu")
+    x = th.as_tensor(_vectors(5, 3, seed=2))
+    th.testing.assert_close(loaded.policy.actor.features_extractor(x), sac.policy.actor.features_extractor(x))
+
+
 def test_standardized_features_have_unit_scale_and_survive_save_and_load(tmp_path) -> None:
     """feature_statistics + standardize: phi over the given frames comes out with mean 0 and std 1 per
     feature (images preprocessed as SB3 does), kept in the saved model, equal after a load without the file."""

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch as th
 
+from sb3_icvf.data.io import write_json
 from sb3_icvf.data.offline import OfflineDataset
 from sb3_icvf.data.passive import PassiveDataset
 from sb3_icvf.experiments.atari import linear_probe_accuracy, probe_split
@@ -139,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
                      "learning_rate": model.config.learning_rate, **measure(model, obs, actions, test, int(data.action_space.n), window)})
         print(json.dumps(rows[-1]), flush=True)
-        rows_path.write_text(json.dumps(rows, indent=1))
+        write_json(rows_path, rows)
         with open(out / "curve.csv", "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[-1]))
             writer.writeheader()

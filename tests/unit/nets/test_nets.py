@@ -31,7 +31,12 @@ def _member_mlp(mlp: EnsembleMLP, x: th.Tensor, k: int) -> th.Tensor:
     for j, (w, b) in enumerate(layers):
         h = h @ w + b
         if j < len(layers) - 1 or mlp.final_activation:
-            h = th.relu(h)
+            if mlp.layer_norm:  # the release's LayerNormMLP: Dense, GELU, LayerNorm (flax eps 1e-6)
+                h = th.nn.functional.gelu(h)
+                mean, var = h.mean(-1, keepdim=True), h.var(-1, unbiased=False, keepdim=True)
+                h = (h - mean) / th.sqrt(var + 1e-6) * mlp.norm_weights[j][k, 0] + mlp.norm_biases[j][k, 0]
+            else:
+                h = th.relu(h)
     return h
 
 
@@ -80,6 +85,46 @@ def test_ensemble_mlp_matches_members(dims: tuple[int, ...], final_activation: b
         assert (out < 0).any()
     else:
         assert (out >= 0).all()
+
+
+@pytest.mark.parametrize("final_activation", [True, False])
+@pytest.mark.parametrize("dims", [(7,), (16, 8), (16, 12, 8)])
+def test_layer_norm_mlp_matches_members(dims: tuple[int, ...], final_activation: bool) -> None:
+    """GELU + LayerNorm layers with per-member affine, batched, against the release's per-member formula."""
+    th.manual_seed(0)
+    e, b, d_in = 3, 5, 6
+    mlp = EnsembleMLP(d_in, dims, e, final_activation, layer_norm=True)
+    n_norms = len(dims) if final_activation else len(dims) - 1
+    assert len(mlp.norm_weights) == n_norms
+    assert all((w == 1).all() for w in mlp.norm_weights) and all((b == 0).all() for b in mlp.norm_biases)
+    _randomise(mlp)  # scales and shifts off 1 and 0, per member
+    x, xs = th.randn(b, d_in), th.randn(e, b, d_in)
+    out, out_per = mlp(x), mlp(xs)
+    assert out.shape == out_per.shape == (e, b, dims[-1])
+    for k in range(e):
+        th.testing.assert_close(out[k], _member_mlp(mlp, x, k), atol=ATOL, rtol=0)
+        th.testing.assert_close(out_per[k], _member_mlp(mlp, xs[k], k), atol=ATOL, rtol=0)
+        th.testing.assert_close(mlp.forward_member(x, k), out[k], atol=ATOL, rtol=0)
+    mlp(x).square().sum().backward()
+    batched = [p.grad.clone() for p in mlp.parameters()]
+    mlp.zero_grad()
+    sum(_member_mlp(mlp, x, k).square().sum() for k in range(e)).backward()
+    for g_batched, p in zip(batched, mlp.parameters(), strict=True):
+        th.testing.assert_close(g_batched, p.grad, atol=ATOL, rtol=1e-5)
+
+
+def test_layer_norm_fixes_each_frames_scale() -> None:
+    """At initialisation (scale 1, shift 0) a final LayerNorm leaves every row at mean 0 and unit variance,
+    however small the input; without the option the state dict has no extra entries (old checkpoints load)."""
+    th.manual_seed(0)
+    mlp = EnsembleMLP(4, (16, 8), 2, layer_norm=True)
+    out = mlp(1e-3 * th.randn(10, 4))
+    th.testing.assert_close(out.mean(-1), th.zeros(2, 10), atol=1e-5, rtol=0)
+    th.testing.assert_close(out.var(-1, unbiased=False), th.ones(2, 10), atol=1e-3, rtol=0)
+    plain = EnsembleMLP(4, (16, 8), 2)
+    assert set(plain.state_dict()) == {"weight0", "bias0", "weights.0", "biases.0"}
+    assert set(mlp.state_dict()) - set(plain.state_dict()) == {
+        "norm_weights.0", "norm_weights.1", "norm_biases.0", "norm_biases.1"}
 
 
 def test_ensemble_members_are_independent() -> None:
