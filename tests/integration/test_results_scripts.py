@@ -39,3 +39,55 @@ def test_value_head_probe_needs_vs_head() -> None:
         es.value_head_layers(cfg)
     iql = es.SwapConfig.from_dict({"arms": ["none"], "downstream": {"net_arch": {"pi": [8], "qf": [8], "vf": [4, 5]}}})
     assert es.value_head_layers(iql) == (4, 5)
+
+
+def test_atari_pretraining_curve_from_a_changed_init_measures_resumes_and_redraws(tmp_path: Path) -> None:
+    """make_init.py changes a checkpoint's settings at step 0 (same initialisation); curve.py trains it to each
+    target, measures the probes, resumes from the checkpoint and redraws; bad changes are named."""
+    import gymnasium as gym
+    import numpy as np
+    import torch as th
+
+    from sb3_icvf.data.offline import OfflineDataset
+    from sb3_icvf.data.passive import PassiveDataset
+    from sb3_icvf.icvf import ICVF
+
+    folder = ROOT / "docs/results/atari_pretraining_curve"
+    rng = np.random.default_rng(0)
+    n, episode = 240, 60
+    obs = np.cumsum(rng.standard_normal((n, 3)).astype(np.float32) * 0.1, axis=0)
+    ends = np.zeros(n, dtype=bool)
+    ends[episode - 1 :: episode] = True
+    passive = tmp_path / "passive.npz"
+    PassiveDataset.from_arrays(obs, ends).save_npz(passive)
+    actions = (obs[:, 0] > np.median(obs[:, 0])).astype(np.int64)  # a rule of the frame, for the probe to read
+    probe = tmp_path / "probe.npz"
+    OfflineDataset.from_arrays(obs, actions, np.zeros(n, np.float32), np.zeros(n, bool), episode_ends=ends,
+                               action_space=gym.spaces.Discrete(2)).save_npz(probe)
+    scout = tmp_path / "scout.pt"
+    ICVF(PassiveDataset.from_npz(passive), {"hidden_dims": (16, 8), "batch_size": 16}, seed=3).fit(4).save(scout)
+    init = tmp_path / "init.pt"
+    run = lambda *a, **kw: subprocess.run([sys.executable, *map(str, a)], cwd=ROOT, capture_output=True,  # noqa: E731
+                                          text=True, **kw)
+    made = run(folder / "make_init.py", scout, passive, init, "layer_norm=true", "goal_mode=atari")
+    assert made.returncode == 0, made.stderr
+    start = ICVF.load(init)
+    assert start.num_timesteps == 0 and start.config.layer_norm and start.config.goal_mode == "atari"
+    fresh = ICVF(PassiveDataset.from_npz(passive), {"hidden_dims": (16, 8)}, seed=3)  # the scout at step 0
+    th.testing.assert_close(start.network.phi.weight0, fresh.network.phi.weight0, atol=0, rtol=0)
+    bad = run(folder / "make_init.py", scout, passive, tmp_path / "x.pt", "layer_nrom=true")
+    assert bad.returncode != 0 and "unknown ICVF setting 'layer_nrom'" in bad.stderr
+    out = tmp_path / "curve"
+    base = [folder / "curve.py", "--passive", passive, "--probe", probe, "--checkpoint", init, "--out", out,
+            "--window", 20]
+    assert run(*base, "--targets", 5).returncode == 0
+    done = run(*base, "--targets", 5, 10)  # resumes at 5 steps
+    assert done.returncode == 0, done.stderr
+    rows = json.loads((out / "curve.json").read_text())
+    assert [r["steps"] for r in rows] == [0, 5, 10] and rows[2]["train_seconds"] >= rows[1]["train_seconds"]
+    assert 0.0 <= rows[-1]["action_probe"] <= 1.0 and rows[-1]["vzz_argmax_offset"] <= 10
+    assert ICVF.load(init).num_timesteps == 10
+    (out / "curve.png").unlink()
+    assert run(folder / "curve.py", "--passive", passive, "--probe", probe, "--checkpoint", init, "--out", out,
+               "--targets", 10, "--plot-only").returncode == 0
+    assert (out / "curve.png").is_file() and (out / "table.md").read_text().count("\n") == 5
