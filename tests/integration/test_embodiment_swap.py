@@ -482,15 +482,21 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
     resumed = es.downstream_one(cfg.to_dict(), str(tmp_path / "again"), "icvf_cross", 0)
     assert [r["step"] for r in resumed["rows"]] == [20, 40] and resumed["algo"] == "cqlsac"
     assert not es.unit_partial(cfg, "icvf_cross", 0).exists()
-    # the trained-unit probe reads IQL's V and advantage weights: a CQLSAC unit is refused, by name
-    with pytest.raises(ValueError, match="'icvf_cross' is a cqlsac unit"):
-        es.trained_unit_probe(cfg, "icvf_cross", 0)
+    # the trained-unit probe reads a CQLSAC unit link by link: the encoder's fit, the critic's ranking, the actor
     from scripts import trained_unit_probe
 
     conf = tmp_path / "cqlsac.yml"
     conf.write_text(yaml.safe_dump(cfg.to_dict()))
-    with pytest.raises(SystemExit):
-        trained_unit_probe.main(["--config", str(conf), "--arms", "none"])
+    units = trained_unit_probe.main(["--config", str(conf), "--arms", "none", "icvf_cross", "--rows", "64",
+                                     "--against", "none"])
+    assert set(units) == {"none-s0", "icvf_cross-s0"}
+    for v in units.values():
+        assert "v_return_r2" not in v and v["encoder_return_r2"] <= 1 and 0 <= v["q_return_r2"] <= 1
+        assert 0 <= v["data_over_random"] <= 1 and 0 <= v["data_over_actor"] <= 1 and 0 < v["rows_ranked"] <= 64
+        assert np.isfinite(v["actor_q_gain"]) and v["actor_gap_data"] >= 0 and v["zero_gap_data"] > 0
+    assert units["icvf_cross-s0"]["actor_gap"] > 0 and "actor_gap" not in units["none-s0"]
+    with pytest.raises(ValueError, match="not one"):  # behaviour cloning's IQL actor has no critic to read
+        es.trained_unit_probe(cfg, "bc_expert", 0)
 
 
 @pytest.mark.parametrize(

@@ -163,21 +163,18 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
     return out
 
 
-def _finished_iql(cfg: SwapConfig, arm: str, seed: int) -> Any:
-    """A finished IQL unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
-    from sb3_icvf.algos import IQL
+def _finished_unit(cfg: SwapConfig, arm: str, seed: int) -> Any:
+    """A finished IQL or CQLSAC unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
+    from sb3_icvf.algos import CQLSAC, IQL
 
     if arm not in ARMS or ARMS[arm].learner == "bc":
-        raise ValueError(f"trained_unit_probe reads an IQL unit; {arm!r} is not one (arms: {sorted(ARMS)})")
-    if unit_algo(cfg.downstream, arm) != "iql":
-        raise ValueError(f"trained_unit_probe reads an IQL unit's V and advantage weights; {arm!r} is a "
-                         f"{unit_algo(cfg.downstream, arm)} unit here (downstream.algo), which has neither")
+        raise ValueError(f"trained_unit_probe reads an IQL or CQLSAC unit; {arm!r} is not one (arms: {sorted(ARMS)})")
     final = final_model_path(unit_partial(cfg, arm, seed))
     if not final.is_file():
         raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
                                 "run the experiment first")
     env = make_env(cfg.data)
-    model = IQL.load(final, env=env, device="cpu")
+    model = (IQL if unit_algo(cfg.downstream, arm) == "iql" else CQLSAC).load(final, env=env, device="cpu")
     env.close()
     model.policy.set_training_mode(False)
     return model
@@ -199,43 +196,105 @@ def _batched(policy: Any, fn: Callable[..., Any], obs: np.ndarray, actions: np.n
 
 def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096,
                        against: str | None = None) -> dict[str, float]:
-    """What a finished IQL unit learned: how its V(s) tracks the Gripper data's held-out discounted returns
-    (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return), and the advantage
-    weights its actor trained with on ``rows`` of its own labelled data (`probes.advantage_weight_stats`). With
-    ``against`` (another arm), ``actor_gap``: the mean |action difference| of the two arms' actors (same seed)
-    on the held-out frames, left out where that arm has no kept model. It reads the units' kept models: the
-    experiment must have run them. A CQLSAC unit (``downstream.algo: cqlsac``) has no V: it is refused (ValueError)."""
-    from sb3_icvf.probes import advantage_weight_stats
-
-    model = _finished_iql(cfg, arm, seed)
-    policy = model.policy
+    """What a finished unit learned, link by link. IQL: how its V(s) tracks the Gripper data's held-out
+    discounted returns (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return),
+    and the advantage weights its actor trained with on ``rows`` of its own labelled data
+    (`probes.advantage_weight_stats`). CQLSAC (`cqlsac_unit_links`): the encoder's fit, the critic's ranking of
+    the expert's actions and the actor's use of them. With ``against`` (another arm), ``actor_gap``: the mean
+    |action difference| of the two arms' actors (same seed) on the held-out frames, left out where that arm has
+    no kept model. It reads the units' kept models: the experiment must have run them."""
+    model = _finished_unit(cfg, arm, seed)
     mixed, keep, test, raw = _probe_rows(cfg)
-    returns = discounted_returns(mixed, model.gamma)[keep][test]
-    v = _batched(policy, policy.value, raw[test])
+    returns = discounted_returns(mixed, model.gamma)[keep]
     data = labelled_data(cfg, arm, seed, mixed=mixed)
     idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False))
-    batch = data.get(idx)
-    obs, act = batch["observations"], batch["actions"].astype(np.float32)
-    q = _batched(policy, lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
-    adv = q - _batched(policy, policy.value, obs)
-    frames = data.passive()  # load_embodiment puts the expert's data first: does the weighting prefer it?
+    frames = data.passive()  # load_embodiment puts the expert's data first: does the learner prefer it?
     expert = None
     if frames.sources is not None and len(frames.source_names or ()) > 1:
         expert = frames.sources[data.transition_rows[idx]] == 0
+    if unit_algo(cfg.downstream, arm) == "cqlsac":
+        probe_actions = mixed.get(keep[test])["actions"]
+        stats = cqlsac_unit_links(model, raw, returns, test, probe_actions, data.get(idx), expert, seed=seed)
+        actor_mean = _cqlsac_actor
+    else:
+        stats = _iql_unit_links(model, raw[test], returns[test], data.get(idx), expert)
+        actor_mean = _iql_actor
+    if against is not None and against != arm:
+        try:
+            other = _finished_unit(cfg, against, seed)
+        except FileNotFoundError:  # the reference unit has no kept model: the rest still says something
+            other = None
+        if other is not None:
+            other_mean = _cqlsac_actor if unit_algo(cfg.downstream, against) == "cqlsac" else _iql_actor
+            gap = actor_mean(model, raw[test]) - other_mean(other, raw[test])
+            stats["actor_gap"] = float(np.abs(gap).mean())
+    return stats
+
+
+def _iql_actor(model: Any, obs: np.ndarray) -> np.ndarray:
+    return _batched(model.policy, model.policy.actor_mean, obs)
+
+
+def _cqlsac_actor(model: Any, obs: np.ndarray) -> np.ndarray:
+    return _batched(model.policy, lambda o: model.policy.actor(o, deterministic=True), obs)
+
+
+def _iql_unit_links(model: Any, held_out: np.ndarray, returns: np.ndarray, batch: dict[str, np.ndarray],
+                    expert: np.ndarray | None) -> dict[str, float]:
+    """IQL: V against the held-out returns, and the advantage weights on the labelled ``batch``."""
+    from sb3_icvf.probes import advantage_weight_stats
+
+    policy = model.policy
+    v = _batched(policy, policy.value, held_out)
+    obs, act = batch["observations"], batch["actions"].astype(np.float32)
+    q = _batched(policy, lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
+    adv = q - _batched(policy, policy.value, obs)
     r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 0 else 0.0
     stats = advantage_weight_stats(adv, model.temperature, model.max_weight, marked=expert)
     if expert is not None:
         stats["expert_share"] = stats.pop("marked_share")
         stats["expert_weight_share"] = stats.pop("marked_weight_share")
-    if against is not None and against != arm:
-        try:
-            other = _finished_iql(cfg, against, seed).policy
-        except FileNotFoundError:  # the reference unit has no kept model: the rest still says something
-            other = None
-        if other is not None:
-            gap = _batched(policy, policy.actor_mean, raw[test]) - _batched(other, other.actor_mean, raw[test])
-            stats["actor_gap"] = float(np.abs(gap).mean())
     return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
+
+
+def cqlsac_unit_links(model: Any, raw: np.ndarray, returns: np.ndarray, test: np.ndarray, probe_actions: np.ndarray,
+                      batch: dict[str, np.ndarray], expert: np.ndarray | None, seed: int = 0) -> dict[str, float]:
+    """Which link of a CQLSAC unit fails, measured on its own data:
+
+    - the encoder's fit: ``encoder_return_r2``, a ridge probe of the critic's encoder features (the shared
+      one, which the actor reads) from the probe rows ``raw`` onto their ``returns`` (held out: ``test``), and
+      ``q_return_r2``, the squared correlation of min-Q of the held-out rows' data actions (``probe_actions``)
+      with their returns;
+    - the critic's ranking: on the labelled ``batch`` (its expert rows, marked by ``expert``, when there are
+      any), ``data_over_random``, the share of frames whose data action the critic values above a uniform
+      random action, and ``data_over_actor``, above the actor's own action;
+    - the actor's use of it: ``actor_q_gain``, the mean Q(s, actor(s)) - Q(s, a_data) (positive: the actor found
+      actions its critic prefers), and ``actor_gap_data``, the mean |actor(s) - a_data| against
+      ``zero_gap_data``, the gap of acting 0 everywhere.
+    """
+    policy = model.policy
+    critic = policy.critic
+
+    def encode(o: Any) -> Any:
+        return critic.extract_features(o, critic.features_extractor)
+
+    def min_q(o: Any, a: Any) -> Any:
+        return policy.q_heads(encode(o), a).min(0).values
+
+    feats = np.asarray(_batched(policy, encode, raw), dtype=np.float64)
+    enc_r2 = ridge_r2(feats, {"return": returns}, test, lam=1.0)["return"]
+    q_held = _batched(policy, min_q, raw[test], probe_actions.astype(np.float32))
+    r = float(np.corrcoef(q_held, returns[test])[0, 1]) if q_held.std() > 0 else 0.0
+    obs, act = batch["observations"], batch["actions"].astype(np.float32)
+    if expert is not None and expert.any():
+        obs, act = obs[expert], act[expert]
+    rand = np.random.default_rng(seed).uniform(-1.0, 1.0, size=act.shape).astype(np.float32)
+    actor = _cqlsac_actor(model, obs).astype(np.float32)
+    q_data, q_rand, q_actor = (_batched(policy, min_q, obs, a) for a in (act, rand, actor))
+    return {"encoder_return_r2": float(enc_r2), "q_return_r2": r * r, "rows_ranked": float(len(obs)),
+            "data_over_random": float(np.mean(q_data > q_rand)), "data_over_actor": float(np.mean(q_data > q_actor)),
+            "actor_q_gain": float(np.mean(q_actor - q_data)), "actor_gap_data": float(np.abs(actor - act).mean()),
+            "zero_gap_data": float(np.abs(act).mean())}
 
 
 def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:

@@ -1,6 +1,7 @@
-"""What did each finished IQL unit of an embodiment-swap run learn? Per (arm, seed): how its V tracks the
+"""What did each finished unit of an embodiment-swap run learn? Per (arm, seed), for IQL: how its V tracks the
 Gripper data's held-out returns, and the advantage weights its actor trained with (share clipped, effective
-sample size); see ``embodiment_swap.trained_unit_probe``. Usage:
+sample size); for CQLSAC: which link fails (the encoder's fit to the returns, the critic's ranking of the
+expert's actions, the actor's use of them); see ``embodiment_swap.trained_unit_probe``. Usage:
 ``sb3-icvf probe trained_unit --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
 [--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--json PATH] [--set KEY=VALUE]``."""
 
@@ -11,9 +12,12 @@ from pathlib import Path
 
 from sb3_icvf.experiments.probes import add_config_arguments, config_path, load_experiment_config
 
-SUMMARY = "embodiment swap: how each finished IQL unit's V tracks the returns, and its actor's advantage weights"
+SUMMARY = "embodiment swap: what each finished unit learned (IQL: V and advantage weights; CQLSAC: encoder, critic, actor)"
 COLUMNS = ("v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
            "ess_fraction", "expert_share", "expert_weight_share", "actor_gap")
+#: a CQLSAC unit's columns (see ``embodiment_swap.cqlsac_unit_links``)
+CQLSAC_COLUMNS = ("encoder_return_r2", "q_return_r2", "data_over_random", "data_over_actor", "actor_q_gain",
+                  "actor_gap_data", "zero_gap_data", "actor_gap")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,16 +57,19 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
             except ValueError as err:
                 parser.error(str(err))
     if missing:
-        print(f"no finished model for {missing} in {cfg.cache_dir}/iql (not run with this config and code)")
+        print(f"no finished model for {missing} in {cfg.cache_dir} (not run with this config and code)")
     if not values:
         parser.error("none of the requested units has a finished model; run the experiment first")
-    print(f"{cfg.name}: trained IQL units (V against held-out returns; actor weights on {args.rows} labelled rows)")
-    print("| unit | " + " | ".join(COLUMNS) + " |\n|---|" + "---|" * len(COLUMNS))
-    for unit, v in values.items():
-        print(f"| {unit} | " + " | ".join(f"{v[c]:.3f}" if c in v else "-" for c in COLUMNS) + " |")
+    print(f"{cfg.name}: trained units (held-out returns; labelled statistics on {args.rows} rows)")
+    for columns in (COLUMNS, CQLSAC_COLUMNS):  # one table per learner: IQL units have V, CQLSAC units do not
+        units = {u: v for u, v in values.items() if columns[0] in v}
+        if units:
+            print("| unit | " + " | ".join(columns) + " |\n|---|" + "---|" * len(columns))
+            for unit, v in units.items():
+                print(f"| {unit} | " + " | ".join(f"{v[c]:.3f}" if c in v else "-" for c in columns) + " |")
     if args.json:
         write_json(Path(args.json), values)
     return values
 
 
-__all__ = ["COLUMNS", "SUMMARY", "add_arguments", "run"]
+__all__ = ["COLUMNS", "CQLSAC_COLUMNS", "SUMMARY", "add_arguments", "run"]
