@@ -171,6 +171,9 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
     :param cql_importance_sample: importance-sampled logsumexp (else a plain logsumexp over the sampled
         actions plus the data action).
     :param backup_entropy: subtract the entropy bonus in the TD target (CORL's default: no).
+    :param bc_steps: gradient steps of behaviour cloning before SAC's actor loss: the actor maximises the
+        data actions' log-likelihood (with the entropy bonus) while the critic trains as usual (the CQL
+        reference's ``policy_eval_start``, CORL's ``bc_steps``; 0 = off).
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added to the critic's loss each step (0 = off).
     :param policy_kwargs: e.g. ``features_extractor_class=PretrainedFeaturesExtractor``,
@@ -208,6 +211,7 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         cql_alpha_lr: float = 3e-4,
         cql_importance_sample: bool = True,
         backup_entropy: bool = False,
+        bc_steps: int = 0,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
@@ -229,6 +233,8 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
             raise ValueError("with_lagrange=True needs cql_target_action_gap (the gap alpha' is tuned towards)")
         if not with_lagrange and cql_target_action_gap is not None:
             raise ValueError("cql_target_action_gap applies only with with_lagrange=True")
+        if isinstance(bc_steps, bool) or int(bc_steps) != bc_steps or bc_steps < 0:
+            raise ValueError(f"bc_steps must be a non-negative integer, got {bc_steps!r}")
         if actor_learning_rate is not None and actor_learning_rate <= 0:
             raise ValueError(f"actor_learning_rate must be positive, got {actor_learning_rate}")
         self.cql_alpha = float(cql_alpha)
@@ -239,6 +245,7 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         self.cql_alpha_lr = cql_alpha_lr
         self.cql_importance_sample = cql_importance_sample
         self.backup_entropy = backup_entropy
+        self.bc_steps = int(bc_steps)
         self.actor_learning_rate = actor_learning_rate
         self.representation_alpha = representation_alpha
         self.log_cql_alpha: th.Tensor | None = None
@@ -395,8 +402,11 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
             if self.regularizer is not None:
                 self.regularizer.step()
 
-            # actor: SAC's loss on the updated critic, whose features it reads detached
-            actor_loss = self.actor_loss(data.observations, actions_pi, log_prob, ent_coef)
+            # actor: SAC's loss on the updated critic, whose features it reads detached (behaviour cloning first)
+            if self._n_updates < self.bc_steps:
+                actor_loss = self.bc_actor_loss(mean, log_std, data.actions, log_prob, ent_coef)
+            else:
+                actor_loss = self.actor_loss(data.observations, actions_pi, log_prob, ent_coef)
             self.actor.optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor.optimizer.step()
@@ -423,6 +433,15 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
             features = self.critic.extract_features(obs, self.critic.features_extractor)
         q_pi = self.policy.q_heads(features, actions_pi).min(dim=0).values.unsqueeze(1)
         return (ent_coef * log_prob - q_pi).mean()
+
+    def bc_actor_loss(self, mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor, log_prob: th.Tensor,
+                      ent_coef: th.Tensor) -> th.Tensor:
+        """``ent_coef * log pi(a|s) - log pi(a_data|s)`` under the actor's distribution ``(mean, log_std)`` at the
+        batch (the CQL reference's behaviour-cloning warm-up); data actions at the bounds are clipped inside."""
+        bound = 1.0 - 1e-6  # tanh's inverse is infinite at +-1, where expert actions often sit
+        dist = self.actor.action_dist.proba_distribution(mean, log_std)  # the CQL term re-used it for its samples
+        log_data = dist.log_prob(actions.clamp(-bound, bound)).reshape(-1, 1)
+        return (ent_coef * log_prob - log_data).mean()
 
     def _excluded_save_params(self) -> list[str]:
         """The cached parameter lists are rebuilt by ``_setup_model`` (kept out of the zip's pickled data)."""

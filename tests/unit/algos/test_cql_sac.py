@@ -335,6 +335,8 @@ def test_discrete_action_space_is_refused(data):
         ({"with_lagrange": True}, "cql_target_action_gap"),
         ({"with_lagrange": False, "cql_target_action_gap": 1.0}, "with_lagrange"),
         ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
+        ({"bc_steps": -1}, "bc_steps"),
+        ({"bc_steps": 2.5}, "bc_steps"),
     ],
 )
 def test_bad_settings(kw, match):
@@ -347,6 +349,28 @@ def test_actor_learning_rate_is_fixed(data):
     model.learn(2)
     assert model.actor.optimizer.param_groups[0]["lr"] == 1e-5
     assert model.critic.optimizer.param_groups[0]["lr"] == 1e-3
+
+
+def test_bc_steps_clone_the_data_then_hand_over_to_sacs_loss(data, monkeypatch, tmp_path):
+    """For its first bc_steps updates (counted across learn calls, kept through save/load) the actor maximises
+    the data actions' likelihood: on data of one constant action its deterministic action goes there."""
+    const = pendulum_like(action=1.0)  # 0.5 on the policy's [-1, 1] scale
+    obs = th.as_tensor(const.get(np.arange(64))["observations"])
+    cloned = make(const, bc_steps=300, ent_coef=0.01, learning_rate=3e-3)
+    cloned.learn(300)
+    with th.no_grad():
+        act = cloned.actor(obs, deterministic=True)
+    assert (act - 0.5).abs().max() < 0.1
+    calls: list[str] = []
+    for name in ("bc_actor_loss", "actor_loss"):
+        real = getattr(CQLSAC, name)
+        monkeypatch.setattr(CQLSAC, name, lambda self, *a, _real=real, _name=name: calls.append(_name) or _real(self, *a))
+    model = make(data, bc_steps=3)
+    model.learn(2)
+    model.learn(3, reset_num_timesteps=False)
+    assert calls == ["bc_actor_loss"] * 3 + ["actor_loss"] * 2
+    model.save(tmp_path / "m.zip")
+    assert CQLSAC.load(tmp_path / "m.zip", device="cpu").bc_steps == 3
 
 
 # ------------------------------------------------------------------------------------------ sanity script
