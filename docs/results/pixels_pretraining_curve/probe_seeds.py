@@ -15,8 +15,13 @@ import torch as th
 
 from sb3_icvf.cli import resolve_experiment_config
 from sb3_icvf.data.io import write_json
-from sb3_icvf.experiments.embodiment_swap import SwapConfig, discounted_returns, value_head_layers
-from sb3_icvf.experiments.embodiment_swap.probes import _probe_rows, _random_init_features
+from sb3_icvf.experiments.embodiment_swap import (
+    SwapConfig,
+    discounted_returns,
+    probe_rows,
+    random_init_features,
+    value_head_layers,
+)
 from sb3_icvf.experiments.framework.config import load_config
 from sb3_icvf.methods import load_pretrainer
 from sb3_icvf.probes import mlp_probe_r2
@@ -34,9 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     th.set_num_threads(1)
     cfg = load_config(SwapConfig, resolve_experiment_config(args.config), args.overrides)
     ckpts = dict(item.split("=", 1) for item in args.checkpoints)
-    mixed, keep, test, raw = _probe_rows(cfg)
+    mixed, keep, test, raw = probe_rows(cfg)
     returns = discounted_returns(mixed, 0.99)[keep]
-    feats = {"random_init": _random_init_features({"icvf_cross": next(iter(ckpts.values()))},
+    feats = {"random_init": random_init_features({"icvf_cross": next(iter(ckpts.values()))},
                                                   mixed.observation_space, raw)}
     for label, path in ckpts.items():
         feats[label] = load_pretrainer(path, device="cpu").representation(raw)

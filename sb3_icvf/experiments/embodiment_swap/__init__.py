@@ -54,6 +54,8 @@ from sb3_icvf.experiments.embodiment_swap.probes import (
     cqlsac_unit_links,
     discounted_returns,
     plot_vzz,
+    probe_rows,
+    random_init_features,
     run_probes,
     state_targets,
     state_twin,
@@ -99,6 +101,6 @@ __all__ = [
     "data_path", "discounted_returns", "downstream_one", "episode_steps", "evaluate", "finished_units",
     "labelled_data", "load_embodiment", "make_env", "passive_frames", "plot_curves", "plot_vzz", "pretrain_key",
     "pretrain_one", "pretrain_path", "pretrains", "read_metrics", "register_arm", "run_embodiment_swap",
-    "cqlsac_unit_links", "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe",
+    "cqlsac_unit_links", "probe_rows", "random_init_features", "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe",
     "unit_algo", "unit_key", "unit_learner", "unit_partial", "unit_path", "value_head_layers", "value_head_probe",
 ]

@@ -29,7 +29,7 @@ def discounted_returns(data: OfflineDataset, gamma: float) -> np.ndarray:
     return out
 
 
-def _probe_rows(cfg: SwapConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+def probe_rows(cfg: SwapConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
     """The probes' Gripper rows: about ``probe_episodes`` whole episodes, evenly spaced, every fifth held out.
     Returns the data set, the kept rows, their held-out mask and their observations."""
     _, mixed = load_embodiment(Path(cfg.cache_dir), cfg.data, TARGET)
@@ -40,7 +40,7 @@ def _probe_rows(cfg: SwapConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarra
     return mixed, keep, test, mixed.get(keep)["observations"]
 
 
-def _random_init_features(ckpts: dict[str, str], space: Any, raw: np.ndarray) -> np.ndarray:
+def random_init_features(ckpts: dict[str, str], space: Any, raw: np.ndarray) -> np.ndarray:
     """phi(s) of an untrained network shaped like the first checkpoint's (icvf_cross's when there is one)."""
     from sb3_icvf.baselines import load_pretrainer
 
@@ -82,7 +82,7 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str], *, pixel_state_targets: b
 
     from sb3_icvf.baselines import load_pretrainer
 
-    mixed, keep, test, raw = _probe_rows(cfg)
+    mixed, keep, test, raw = probe_rows(cfg)
     targets = {"return": discounted_returns(mixed, 0.99)[keep]}
     if cfg.data.obs == "State":  # (frames are never copied to float: only State rows are)
         targets.update(state_targets(raw))
@@ -92,7 +92,7 @@ def run_probes(cfg: SwapConfig, ckpts: dict[str, str], *, pixel_state_targets: b
     if cfg.data.obs == "State":
         feats["raw_state"] = raw.astype(np.float64)
     if ckpts:
-        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
+        feats["random_init"] = random_init_features(ckpts, mixed.observation_space, raw)
     for arm, path in ckpts.items():
         feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
     out: dict[str, float] = {}
@@ -125,13 +125,13 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
 
     if end_to_end and cfg.data.obs != "Pixels":
         raise ValueError(f"end_to_end trains a CNN on frames: it needs data.obs Pixels, got {cfg.data.obs!r}")
-    mixed, keep, test, raw = _probe_rows(cfg)
+    mixed, keep, test, raw = probe_rows(cfg)
     returns = discounted_returns(mixed, 0.99)[keep]
     feats: dict[str, np.ndarray] = {}
     if cfg.data.obs == "State":
         feats["raw_state"] = raw.astype(np.float32)
     if ckpts:
-        feats["random_init"] = _random_init_features(ckpts, mixed.observation_space, raw)
+        feats["random_init"] = random_init_features(ckpts, mixed.observation_space, raw)
     for arm, path in ckpts.items():
         feats[arm] = load_pretrainer(path, device="cpu").representation(raw)
     hidden = value_head_layers(cfg)
@@ -204,7 +204,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     |action difference| of the two arms' actors (same seed) on the held-out frames, left out where that arm has
     no kept model. It reads the units' kept models: the experiment must have run them."""
     model = _finished_unit(cfg, arm, seed)
-    mixed, keep, test, raw = _probe_rows(cfg)
+    mixed, keep, test, raw = probe_rows(cfg)
     returns = discounted_returns(mixed, model.gamma)[keep]
     data = labelled_data(cfg, arm, seed, mixed=mixed)
     idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False))
