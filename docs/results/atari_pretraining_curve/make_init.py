@@ -1,9 +1,10 @@
 """A step-0 ICVF checkpoint with a scout checkpoint's settings and the given ones changed (the same seed, hence
-the same initialisation of every part both networks have), for ``curve.py`` to train and measure from step 0:
-the default goal mixture instead of the Atari rule (``goal_mode=default``), phi, psi and T with LayerNorm
-(``layer_norm=true``).
+the same initialisation of every part both networks have), on PASSIVE's frames (another game's too), for
+``curve.py`` to train and measure from step 0: the default goal mixture instead of the Atari rule
+(``goal_mode=default``), phi, psi and T with LayerNorm (``layer_norm=true``), or no change (the scout's settings
+from step 0 on another game).
 
-Usage: ``python make_init.py SCOUT.pt PASSIVE.npz OUT.pt KEY=VALUE [KEY=VALUE ...]`` (values read as YAML)
+Usage: ``python make_init.py SCOUT.pt PASSIVE.npz OUT.pt [KEY=VALUE ...]`` (values read as YAML)
 """
 
 from __future__ import annotations
@@ -28,13 +29,11 @@ def overrides(items: list[str]) -> dict[str, object]:
         if key not in known:
             raise SystemExit(f"unknown ICVF setting {key!r}; valid settings: {sorted(known)}")
         out[key] = yaml.safe_load(text)
-    if not out:
-        raise SystemExit("name at least one KEY=VALUE to change (else the scout's own checkpoint is the start)")
     return out
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) < 4:
+    if len(argv) < 3:
         raise SystemExit(__doc__.strip().splitlines()[-1])
     scout, passive, out, *items = argv
     config = dict(load_checkpoint(scout)["config"], **overrides(items))
