@@ -91,3 +91,7 @@ def test_atari_pretraining_curve_from_a_changed_init_measures_resumes_and_redraw
     assert run(folder / "curve.py", "--passive", passive, "--probe", probe, "--checkpoint", init, "--out", out,
                "--targets", 10, "--plot-only").returncode == 0
     assert (out / "curve.png").is_file() and (out / "table.md").read_text().count("\n") == 5
+    floor = run(folder / "majority.py", f"Toy={probe}", "--out", tmp_path / "majority.json")  # the probe's floor
+    assert floor.returncode == 0, floor.stderr
+    toy = json.loads((tmp_path / "majority.json").read_text())["Toy"]
+    assert 0 < toy["majority_accuracy"] <= 1 and abs(sum(toy["test_action_shares"]) - 1) < 1e-9
