@@ -192,8 +192,12 @@ def test_bad_config_is_a_clear_error(tmp_path: Path) -> None:
         _smoke(tmp_path, videos={"video_dir": str(tmp_path)})
     with pytest.raises(ValueError, match="no pre-training to regularise"):
         ax.arm_setting(ax.DownstreamConfig(arm_settings={"none": {"mode": "regularised"}}), "none")
-    with pytest.raises(ValueError, match="may not set"):
+    with pytest.raises(ValueError, match="sets \\['policy_kwargs'\\], which the experiment sets itself"):
         ax.DownstreamConfig(cql={"policy_kwargs": {}})
+    with pytest.raises(ValueError, match=r"unknown downstream.cql keys \['learning_rate:1e-3'\]: CQLQRDQN"):
+        ax.DownstreamConfig(cql={"learning_rate:1e-3": None})  # a --set without the space YAML needs
+    with pytest.raises(ValueError, match="downstream.cql .*cql_alpha"):
+        ax.DownstreamConfig(cql={"cql_alpha": -1.0})
 
 
 def test_video_folder_without_the_manifests_videos(tmp_path: Path) -> None:

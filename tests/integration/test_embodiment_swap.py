@@ -515,6 +515,10 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
         (["downstream.cqlsac=[1]"], "must be mappings"),
         (["downstream.net_arch={pi: [8], vf: [8]}"], "net_arch for cqlsac needs keys pi and qf"),
         (["downstream.net_arch={pi: [8], qf: [8]}"], r"IQL units \(arms \['bc_expert'\]\) needs keys pi, qf and vf"),
+        # the IQL section (the bc arm's learner here) is checked alike, whatever algo is
+        (["downstream.iql={learning_rate:0.001}"], r"unknown downstream.iql keys \['learning_rate:0.001'\].*learning_rate"),
+        (["downstream.iql={seed: 3}"], r"downstream.iql sets \['seed'\], which the experiment sets itself"),
+        (["downstream.iql={expectile: 1.5}"], "downstream.iql .*expectile"),
     ],
 )
 def test_bad_cqlsac_config_is_an_error_at_load(tmp_path: Path, more: list[str], message: str) -> None:

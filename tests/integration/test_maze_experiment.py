@@ -127,6 +127,10 @@ def test_bad_input_is_named(tmp_path: Path) -> None:
         mx.MazeConfig.from_dict({"datasets": ["pointmaze-umaze"], "downstream": {"start_cell": [9, 9]}})
     with pytest.raises(ValueError, match="unknown downstream keys"):
         mx.MazeConfig.from_dict({"downstream": {"alfa": 1}})
+    with pytest.raises(ValueError, match=r"unknown downstream.iql keys \['expectil'\]: IQL does not take them"):
+        mx.MazeConfig.from_dict({"downstream": {"iql": {"expectil": 0.9}}})
+    with pytest.raises(ValueError, match=r"downstream.iql sets \['seed'\], which the experiment sets itself"):
+        mx.MazeConfig.from_dict({"downstream": {"iql": {"seed": 1}}})
     with pytest.raises(ValueError, match="pretrain settings of method 'icvf'.*hiden_dims"):
         mx.MazeConfig.from_dict({"pretrain": {"icvf": {"hiden_dims": [8]}}})
     with pytest.raises(ValueError, match="unknown methods \\['byol'\\]"):

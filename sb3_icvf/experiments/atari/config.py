@@ -9,7 +9,7 @@ from typing import Any
 
 from sb3_icvf.experiments.atari.arms import ARMS, ICVF_PRETRAIN, MODES, SHARED_PRETRAIN
 from sb3_icvf.experiments.framework.config import PretrainConfig as _PretrainConfig
-from sb3_icvf.experiments.framework.config import Sections, check_arm_settings, choice
+from sb3_icvf.experiments.framework.config import Sections, check_arm_settings, check_learner_keywords, choice
 
 
 @dataclass
@@ -98,9 +98,11 @@ class DownstreamConfig:
         for key in ("steps", "eval_interval", "eval_episodes", "max_episode_steps", "n_quantiles", "standardize_frames"):
             if int(getattr(self, key)) <= 0:
                 raise ValueError(f"downstream.{key} must be positive, got {getattr(self, key)}")
-        taken = sorted({"policy_kwargs", "dataset", "passive_dataset", "representation_alpha"} & set(self.cql))
-        if taken:
-            raise ValueError(f"downstream.cql may not set {taken}: the experiment sets them")
+        import gymnasium as gym
+
+        from sb3_icvf.algos import CQLQRDQN
+
+        check_learner_keywords("downstream.cql", CQLQRDQN, self.cql, gym.spaces.Discrete(2))
 
 
 @dataclass

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sb3_icvf.experiments.framework.arms import ArmRegistry
+from sb3_icvf.experiments.framework.config import SET_BY_EXPERIMENT
 
 TASK = "gripper"
 TARGET = "Gripper"
@@ -18,9 +19,9 @@ ARM_SETTING_KEYS = ("mode", "placement", "alpha", "steps", "raw_state")
 LEARNERS = ("iql", "bc", "rlv")
 #: the offline learners ``downstream.algo`` names, each with the placements of phi it supports (CQLSAC has no V)
 ALGOS: dict[str, tuple[str, ...]] = {"iql": PLACEMENTS, "cqlsac": ("shared",)}
-#: CQLSAC keywords the experiment sets itself, so ``downstream.cqlsac`` may not
-CQLSAC_SET_BY_EXPERIMENT = ("policy", "env", "dataset", "passive_dataset", "representation_alpha", "policy_kwargs",
-                            "seed", "device", "_init_setup_model")
+#: learner keywords the experiment sets itself, so ``downstream.cqlsac`` and ``downstream.iql`` may not (the
+#: framework's list; the name predates it)
+CQLSAC_SET_BY_EXPERIMENT = SET_BY_EXPERIMENT
 #: Episode seeds of collected data: embodiment k, policy j start at DATA_SEED + 100_000 * (2 k + j).
 DATA_SEED_STRIDE = 100_000
 

@@ -20,7 +20,13 @@ from sb3_icvf.experiments.embodiment_swap.arms import (
     pretrains,
     unit_algo,
 )
-from sb3_icvf.experiments.framework.config import PretrainConfig, Sections, check_arm_settings, choice
+from sb3_icvf.experiments.framework.config import (
+    PretrainConfig,
+    Sections,
+    check_arm_settings,
+    check_learner_keywords,
+    choice,
+)
 
 
 @dataclass
@@ -95,6 +101,10 @@ class DownstreamConfig:
             raise ValueError("downstream.iql and downstream.cqlsac must be mappings of keyword arguments")
         if self.algo == "cqlsac" or self.cqlsac:  # (with algo iql the section is unused, and out of the keys)
             _check_cqlsac(self)
+        if self.iql:  # IQL trains the iql arms and every bc arm, whatever algo is
+            from sb3_icvf.algos import IQL
+
+            _check_learner_section("downstream.iql", IQL, self.iql)
 
 
 def _check_placement(algo: str, placement: str, what: str) -> None:
@@ -104,42 +114,21 @@ def _check_placement(algo: str, placement: str, what: str) -> None:
                          f"V to hold phi alone); valid placements for {algo}: {', '.join(ALGOS[algo])}")
 
 
-def _check_cqlsac(cfg: DownstreamConfig) -> None:
-    """Errors at config load, not mid-run: CQLSAC keywords it does not take, those the experiment sets, bad
-    values (a CQLSAC built on a stand-in env, the global RNG untouched) and a net_arch dict without pi or qf."""
-    import inspect
+def _check_learner_section(section: str, algo_cls: type, kwargs: dict[str, Any]) -> None:
+    """The framework's learner-section checks with the swap's Box actions and what the swap sets itself."""
+    import gymnasium as gym
 
+    check_learner_keywords(section, algo_cls, kwargs, gym.spaces.Box(-1.0, 1.0, (1,), np.float32),
+                           CQLSAC_SET_BY_EXPERIMENT)
+
+
+def _check_cqlsac(cfg: DownstreamConfig) -> None:
+    """The CQLSAC section's checks (see :func:`check_learner_keywords`) and a net_arch dict without pi or qf."""
     from sb3_icvf.algos import CQLSAC
 
-    taken = sorted(set(cfg.cqlsac) & set(CQLSAC_SET_BY_EXPERIMENT))
-    if taken:
-        raise ValueError(f"downstream.cqlsac sets {taken}, which the experiment sets itself")
-    valid = [n for n in inspect.signature(CQLSAC.__init__).parameters if n not in ("self", *CQLSAC_SET_BY_EXPERIMENT)]
-    unknown = sorted(set(cfg.cqlsac) - set(valid))
-    if unknown:
-        raise ValueError(f"unknown downstream.cqlsac keys {unknown}: CQLSAC does not take them; valid: {valid}")
+    _check_learner_section("downstream.cqlsac", CQLSAC, cfg.cqlsac)
     if cfg.algo == "cqlsac" and isinstance(cfg.net_arch, dict) and not {"pi", "qf"} <= set(cfg.net_arch):
         raise ValueError(f"downstream.net_arch for cqlsac needs keys pi and qf (actor, critics), got {sorted(cfg.net_arch)}")
-    _stand_in_cqlsac(cfg.cqlsac)
-
-
-def _stand_in_cqlsac(kwargs: dict[str, Any]) -> None:
-    """Build a tiny CQLSAC with ``kwargs`` on a stand-in Box env (never stepped): its own checks of their values
-    then fail here, as a ValueError naming the section, with torch's global RNG as it was."""
-    import gymnasium as gym
-    import torch as th
-
-    from sb3_icvf.algos import CQLSAC
-
-    class _BoxEnv(gym.Env):
-        observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
-
-    with th.random.fork_rng(devices=[]):
-        try:
-            CQLSAC("MlpPolicy", _BoxEnv(), policy_kwargs={"net_arch": [2]}, device="cpu", **kwargs)
-        except (TypeError, ValueError, AssertionError) as err:
-            raise ValueError(f"downstream.cqlsac {kwargs}: {err}") from None
 
 
 @dataclass

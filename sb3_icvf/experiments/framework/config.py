@@ -169,5 +169,43 @@ class PretrainConfig:
         return sorted({self.run_seed(s, seeds) for s in seeds})
 
 
-__all__ = ["PretrainConfig", "SET_SYNTAX", "Sections", "apply_overrides", "check_arm_settings", "check_keys",
+#: constructor arguments an experiment passes its learner itself: a learner section may not set them
+SET_BY_EXPERIMENT = ("policy", "env", "dataset", "passive_dataset", "representation_alpha", "policy_kwargs", "seed",
+                     "device", "_init_setup_model")
+
+
+def check_learner_keywords(section: str, algo_cls: type, kwargs: dict[str, Any], action_space: Any,
+                           set_by_experiment: Sequence[str] = SET_BY_EXPERIMENT) -> None:
+    """Errors at config load, not mid-run, for a learner's keyword section (e.g. ``downstream.iql``): keywords
+    ``algo_cls`` does not take, those the experiment sets itself, and bad values, found by building the learner
+    on a stand-in env with ``action_space`` (never stepped; torch's global RNG as it was)."""
+    import inspect
+
+    import gymnasium as gym
+    import numpy as np
+    import torch as th
+
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{section} must be a mapping of keyword arguments, got {kwargs!r}")
+    taken = sorted(set(kwargs) & set(set_by_experiment))
+    if taken:
+        raise ValueError(f"{section} sets {taken}, which the experiment sets itself")
+    valid = [n for n in inspect.signature(algo_cls.__init__).parameters if n not in ("self", *set_by_experiment)]
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {section} keys {unknown}: {algo_cls.__name__} does not take them; valid: {valid}")
+
+    class _StandIn(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    _StandIn.action_space = action_space
+    with th.random.fork_rng(devices=[]):
+        try:
+            algo_cls("MlpPolicy", _StandIn(), policy_kwargs={"net_arch": [2]}, device="cpu", **kwargs)
+        except (TypeError, ValueError, AssertionError) as err:
+            raise ValueError(f"{section} {kwargs}: {err}") from None
+
+
+__all__ = ["PretrainConfig", "SET_BY_EXPERIMENT", "SET_SYNTAX", "Sections", "apply_overrides", "check_arm_settings",
+           "check_keys", "check_learner_keywords",
            "choice", "load_config", "read_yaml", "sections_from_dict"]

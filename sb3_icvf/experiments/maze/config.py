@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_icvf.experiments.framework.config import PretrainConfig as _PretrainConfig
-from sb3_icvf.experiments.framework.config import Sections, check_arm_settings, choice
+from sb3_icvf.experiments.framework.config import Sections, check_arm_settings, check_learner_keywords, choice
 from sb3_icvf.experiments.maze.arms import ARMS, GOAL_CELLS, MODES, PLACEMENTS, START_CELL, TASKS, MazeTask
 
 
@@ -73,6 +73,12 @@ class DownstreamConfig:
             raise ValueError(f"downstream.transitions must be >= 2, got {self.transitions}")
         if not isinstance(self.eval_deterministic, bool):
             raise ValueError(f"downstream.eval_deterministic must be true or false, got {self.eval_deterministic!r}")
+        import gymnasium as gym
+        import numpy as np
+
+        from sb3_icvf.algos import IQL
+
+        check_learner_keywords("downstream.iql", IQL, self.iql, gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
 
 
 @dataclass
