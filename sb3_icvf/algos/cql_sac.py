@@ -437,10 +437,9 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
     def bc_actor_loss(self, mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor, log_prob: th.Tensor,
                       ent_coef: th.Tensor) -> th.Tensor:
         """``ent_coef * log pi(a|s) - log pi(a_data|s)`` under the actor's distribution ``(mean, log_std)`` at the
-        batch (the CQL reference's behaviour-cloning warm-up); data actions at the bounds are clipped inside."""
-        bound = 1.0 - 1e-6  # tanh's inverse is infinite at +-1, where expert actions often sit
+        batch (the CQL reference's behaviour-cloning warm-up; SB3's tanh inverse clips actions at the bounds)."""
         dist = self.actor.action_dist.proba_distribution(mean, log_std)  # the CQL term re-used it for its samples
-        log_data = dist.log_prob(actions.clamp(-bound, bound)).reshape(-1, 1)
+        log_data = dist.log_prob(actions).reshape(-1, 1)
         return (ent_coef * log_prob - log_data).mean()
 
     def _excluded_save_params(self) -> list[str]:

@@ -89,10 +89,10 @@ class EnsembleMLP(nn.Module):
         return th.addcmul(b, h, w)
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        e, d0 = self.ensemble_size, self.dims[0]
-        n_layers = len(self.dims)
         if self.layer_norm:
             return self._forward_layer_norm(x)
+        e, d0 = self.ensemble_size, self.dims[0]
+        n_layers = len(self.dims)
         # GEMM then an in-place bias add: cheaper on CPU than addmm/baddbmm's broadcast-copy of the bias
         if x.dim() == 2:
             # activation on the contiguous (B, E * d0) product, then a free transposed view

@@ -13,7 +13,6 @@ from sb3_icvf.experiments.embodiment_swap.arms import (
     ALGOS,
     ARM_SETTING_KEYS,
     ARMS,
-    CQLSAC_SET_BY_EXPERIMENT,
     EMBODIMENTS,
     MODES,
     PLACEMENTS,
@@ -115,11 +114,10 @@ def _check_placement(algo: str, placement: str, what: str) -> None:
 
 
 def _check_learner_section(section: str, algo_cls: type, kwargs: dict[str, Any]) -> None:
-    """The framework's learner-section checks with the swap's Box actions and what the swap sets itself."""
+    """The framework's learner-section checks, with the swap's Box actions."""
     import gymnasium as gym
 
-    check_learner_keywords(section, algo_cls, kwargs, gym.spaces.Box(-1.0, 1.0, (1,), np.float32),
-                           CQLSAC_SET_BY_EXPERIMENT)
+    check_learner_keywords(section, algo_cls, kwargs, gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
 
 
 def _check_cqlsac(cfg: DownstreamConfig) -> None:

@@ -213,7 +213,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     if frames.sources is not None and len(frames.source_names or ()) > 1:
         expert = frames.sources[data.transition_rows[idx]] == 0
     if unit_algo(cfg.downstream, arm) == "cqlsac":
-        probe_actions = mixed.get(keep[test])["actions"]
+        probe_actions = mixed.actions[keep[test]]  # (not get(): that would read the frames again)
         stats = cqlsac_unit_links(model, raw, returns, test, probe_actions, data.get(idx), expert, seed=seed)
         actor_mean = _cqlsac_actor
     else:
@@ -327,6 +327,6 @@ def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
 
 
 __all__ = [
-    "discounted_returns", "plot_vzz", "run_probes", "state_targets", "state_twin", "trained_unit_probe",
-    "value_head_layers", "value_head_probe"
+    "cqlsac_unit_links", "discounted_returns", "plot_vzz", "probe_rows", "random_init_features", "run_probes",
+    "state_targets", "state_twin", "trained_unit_probe", "value_head_layers", "value_head_probe"
 ]
