@@ -503,9 +503,9 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
     ("more", "message"),
     [
         (["downstream.algo=sac"], "unknown downstream.algo 'sac'; valid: iql, cqlsac"),
-        (["downstream.placement=v_only"], "downstream.placement is 'v_only'.*valid placements for cqlsac: shared"),
+        (["downstream.placement=v_only"], "downstream.placement is 'v_only'.*valid placements for cqlsac: shared, each"),
         (["downstream.arm_settings.icvf_cross.placement=v_only"],
-         "placement of arm icvf_cross is 'v_only'.*valid placements for cqlsac: shared"),
+         "placement of arm icvf_cross is 'v_only'.*valid placements for cqlsac: shared, each"),
         (["downstream.cqlsac={cql_alpah: 1}"], r"unknown downstream.cqlsac keys \['cql_alpah'\].*cql_alpha"),
         (["downstream.cqlsac={policy_kwargs: {}}"], "sets \\['policy_kwargs'\\], which the experiment sets itself"),
         (["downstream.cqlsac={representation_alpha: 1}"], "which the experiment sets itself"),
@@ -595,6 +595,53 @@ def test_shared_placement_lays_out_every_iql_arm_alike() -> None:
         assert not es.shares_untrained_encoder(shared, arm)
     assert "share_features_extractor" not in es.unit_learner(shared, "bc_expert", 0)[2]["policy_kwargs"]
     assert es.unit_key(shared, "none", 0) != es.unit_key(v_only, "none", 0)
+
+
+@pytest.mark.parametrize("algo", ["iql", "cqlsac"])
+def test_each_placement_gives_every_network_its_own_copy_of_phi(tmp_path: Path, algo: str) -> None:
+    """Placement each: every network's encoder (IQL's V, Q and actor; CQLSAC's critic and actor) starts from
+    its own copy of phi and is trained by its own loss; end to end, then resumed with nothing recomputed. Arms
+    without phi: IQL's are v_only's units (the same three random encoders, the same key); CQLSAC's get two."""
+    import torch as th
+
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.experiments.common import apply_overrides, final_model_path
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+    values = _cqlsac_values(tmp_path, f"downstream.algo={algo}", "downstream.placement=each",
+                            "downstream.mode=finetuned", "downstream.steps=4", "downstream.eval_interval=2")
+    values["arms"] = ["none", "icvf_cross"]
+    cfg = es.SwapConfig.from_dict(values)
+    out = tmp_path / "out"
+    result = es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert "finetuned, each" in result["table"]
+    env = es.make_env(cfg.data)
+    model = es.build_unit(cfg, "icvf_cross", 0, env, es.labelled_data(cfg, "icvf_cross", 0))
+    phi = PretrainedFeaturesExtractor(model.observation_space, es.pretrain_path(cfg, "icvf_cross", 0), freeze=False)
+    if algo == "iql":
+        p = model.policy
+        copies = [p.vf_features_extractor, p.qf_features_extractor, p.pi_features_extractor]
+        loaded = IQL.load(final_model_path(es.unit_partial(cfg, "icvf_cross", 0)), device="cpu").policy
+        assert isinstance(loaded.pi_features_extractor, PretrainedFeaturesExtractor)
+    else:
+        copies = [model.critic.features_extractor, model.actor.features_extractor]
+        assert not model.actor.detach_features and model.critic_target.features_extractor is not copies[0]
+    assert len({id(c) for c in copies}) == len(copies)
+    assert all(isinstance(c, PretrainedFeaturesExtractor) for c in copies)
+    assert all(th.equal(v, phi.state_dict()[k]) for c in copies for k, v in c.state_dict().items())
+    before = [{k: v.clone() for k, v in c.state_dict().items()} for c in copies]
+    model.learn(2)
+    for copy, start in zip(copies, before, strict=True):  # every copy moves, each by its own loss
+        assert any(not th.equal(v, copy.state_dict()[k]) for k, v in start.items())
+    assert not th.equal(next(iter(copies[0].parameters())), next(iter(copies[-1].parameters())))
+    env.close()
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*.json")}
+    es.run_embodiment_swap(cfg, out, log=lambda _: None)
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+    v_only = es.SwapConfig.from_dict(apply_overrides(values, ["downstream.placement=v_only"]) if algo == "iql"
+                                     else apply_overrides(values, ["downstream.placement=shared"]))
+    assert (es.unit_key(v_only, "none", 0) == es.unit_key(cfg, "none", 0)) is (algo == "iql")
+    assert es.unit_key(v_only, "icvf_cross", 0) != es.unit_key(cfg, "icvf_cross", 0)
 
 
 def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:

@@ -1,7 +1,9 @@
 """IQL policies: an actor, twin Q as one batched module, and V(s) carrying the features extractor.
 
 By default the policy's ``features_extractor_class`` (e.g. the pretrained ICVF extractor) goes to
-V(s) only, as in the ICVF paper; Q and the actor get the default extractor of their own. With
+V(s) only, as in the ICVF paper; Q and the actor get the default extractor of their own
+(``default_features_extractor_class`` with ``default_features_extractor_kwargs``: pass the pretrained
+extractor's class and keywords there too, and each of the three starts from its own copy of phi). With
 ``share_features_extractor=True`` one extractor serves all three, and the actor reads its
 features detached, so the actor's loss never moves the encoder.
 
@@ -78,6 +80,8 @@ class IQLPolicy(BasePolicy):
     :param actor: "deterministic" (tanh MLP, squared-error BC) or "gaussian" (tanh mean,
         state-independent log-std, log-likelihood BC).
     :param features_extractor_class: the extractor of V(s) (and of everything when shared).
+    :param default_features_extractor_class: the extractor of Q and of the actor when not shared.
+    :param default_features_extractor_kwargs: its keywords (e.g. a pretrained extractor's, for a copy each).
     :param share_features_extractor: one extractor for V, Q and the actor (actor reads it detached).
     """
 
@@ -92,6 +96,7 @@ class IQLPolicy(BasePolicy):
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         default_features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        default_features_extractor_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -124,11 +129,12 @@ class IQLPolicy(BasePolicy):
         self.actor_type = actor
         self.share_features_extractor = share_features_extractor
         self.default_features_extractor_class = default_features_extractor_class
+        self.default_features_extractor_kwargs = dict(default_features_extractor_kwargs or {})
         self._build(lr_schedule)
 
     def _own_extractor(self) -> BaseFeaturesExtractor:
         """An extractor of the default class for the networks that do not get the shared one."""
-        return self.default_features_extractor_class(self.observation_space)
+        return self.default_features_extractor_class(self.observation_space, **self.default_features_extractor_kwargs)
 
     def _build(self, lr_schedule: Schedule) -> None:
         action_dim = get_action_dim(self.action_space)
@@ -179,6 +185,7 @@ class IQLPolicy(BasePolicy):
             activation_fn=self.activation_fn,
             actor=self.actor_type,
             default_features_extractor_class=self.default_features_extractor_class,
+            default_features_extractor_kwargs=self.default_features_extractor_kwargs,
             share_features_extractor=self.share_features_extractor,
         )
         return data

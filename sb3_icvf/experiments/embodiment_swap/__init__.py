@@ -20,8 +20,9 @@ Arms are registry entries (:data:`ARMS`, :func:`register_arm`), so further metho
 
 ``downstream.algo: cqlsac`` trains :class:`~sb3_icvf.algos.CQLSAC` (keywords in ``downstream.cqlsac``) in
 place of IQL, with one encoder shared by critic and actor, the actor reading it detached (so only the critic's
-loss, and the regulariser, move it), initialised from phi in the representation arms: ``placement: shared`` is
-the only placement it has (CQLSAC has no V for ``v_only``). Under it the ``rlv`` arms train CQLSAC on the
+loss, and the regulariser, move it), initialised from phi in the representation arms (``placement: shared``;
+CQLSAC has no V for ``v_only``). ``placement: each`` gives every network its own encoder instead, a copy of phi
+in the representation arms, each trained by its own network's loss: the actor's copy by the actor's loss. Under it the ``rlv`` arms train CQLSAC on the
 labelled plus relabelled data; the ``bc`` arms stay IQL's actor at temperature 0 (behaviour cloning does not
 depend on the RL learner), so they are the same reference under either algo and keep their keys.
 

@@ -13,12 +13,14 @@ TASK = "gripper"
 TARGET = "Gripper"
 EMBODIMENTS = ("Gripper", "Shortstick", "Mediumstick", "Longstick")
 MODES = ("frozen", "finetuned", "regularised")
-PLACEMENTS = ("v_only", "shared")
+#: where phi goes: "v_only" (V's encoder), "shared" (one encoder for the whole learner, the actor reading it
+#: detached), "each" (every network's own encoder starts from phi and is trained by that network's loss)
+PLACEMENTS = ("v_only", "shared", "each")
 #: what ``downstream.arm_settings`` may set per arm; ``raw_state: true`` gives the heads [s, phi(s)] (State only)
 ARM_SETTING_KEYS = ("mode", "placement", "alpha", "steps", "raw_state")
 LEARNERS = ("iql", "bc", "rlv")
 #: the offline learners ``downstream.algo`` names, each with the placements of phi it supports (CQLSAC has no V)
-ALGOS: dict[str, tuple[str, ...]] = {"iql": PLACEMENTS, "cqlsac": ("shared",)}
+ALGOS: dict[str, tuple[str, ...]] = {"iql": PLACEMENTS, "cqlsac": ("shared", "each")}
 #: learner keywords the experiment sets itself, so ``downstream.cqlsac`` and ``downstream.iql`` may not (the
 #: framework's list; the name predates it)
 CQLSAC_SET_BY_EXPERIMENT = SET_BY_EXPERIMENT

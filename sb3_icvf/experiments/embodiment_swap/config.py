@@ -72,7 +72,11 @@ class DownstreamConfig:
     eval_seed: int = 10_000_000  #: first episode seed of the evaluation (no dataset uses these seeds)
     mode: str = "regularised"
     #: "shared": one encoder for V, Q and the actor in every IQL arm (phi's when pre-trained; the actor reads it
-    #: detached; behaviour cloning keeps its own); "v_only": phi in V, Q and the actor with their own encoders
+    #: detached; behaviour cloning keeps its own); "v_only": phi in V, Q and the actor with their own encoders;
+    #: "each": every network (IQL's V, Q and actor, CQLSAC's critic and actor) has its own encoder, a copy of phi
+    #: in the representation arms, trained by that network's own loss, so phi reaches the actor and the actor's
+    #: loss shapes its copy (the regulariser acts on V's copy, CQLSAC's critic's). Arms without phi get random
+    #: encoders, so for IQL they are v_only's units
     placement: str = "shared"
     alpha: float = 10.0
     net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf

@@ -187,7 +187,12 @@ def shares_untrained_encoder(cfg: SwapConfig, arm: str) -> bool:
 def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     """The unit's cache key: its settings (only its own algorithm's keywords), data, checkpoint, arm and seed."""
     ckpt = pretrain_path(cfg, arm, seed).name if pretrains(arm) else None
-    downstream = caching.meaningful(cfg.downstream, arm_settings=arm_setting(cfg.downstream, arm))
+    setting = arm_setting(cfg.downstream, arm)
+    downstream = caching.meaningful(cfg.downstream, arm_settings=setting)
+    if setting["placement"] == "each" and not pretrains(arm) and unit_algo(cfg.downstream, arm) == "iql":
+        # without phi, each and v_only give V, Q and the actor random encoders of their own: v_only's units
+        setting["placement"] = "v_only"
+        downstream = caching.meaningful(cfg.downstream, arm_settings=setting, placement="v_only")
     # an IQL unit (a bc arm's too) reads neither algo nor cqlsac, a CQLSAC unit not iql: a key holds what is read,
     # so IQL keys stay as before algo existed, and a bc arm's is the same under either algo
     for unread in (("algo", "cqlsac") if unit_algo(cfg.downstream, arm) == "iql" else ("iql",)):
@@ -228,7 +233,7 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     if algo == "cqlsac" and isinstance(net_arch, dict):  # SAC's heads: the actor's and the critics' (no V)
         net_arch = {"pi": net_arch["pi"], "qf": net_arch["qf"]}
     policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
-    if algo == "cqlsac" or shares_untrained_encoder(cfg, arm):
+    if (algo == "cqlsac" and setting["placement"] == "shared") or shares_untrained_encoder(cfg, arm):
         # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
         policy_kwargs["share_features_extractor"] = True
     extra: dict[str, Any] = {}
@@ -242,6 +247,10 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
                                                  include_state=bool(setting.get("raw_state")),
                                                  **{**policy_kwargs,
                                                     "share_features_extractor": setting["placement"] == "shared"})
+        if algo == "iql" and setting["placement"] == "each":  # Q's and the actor's encoders: copies of phi too
+            policy_kwargs["default_features_extractor_class"] = policy_kwargs["features_extractor_class"]
+            policy_kwargs["default_features_extractor_kwargs"] = policy_kwargs["features_extractor_kwargs"]
+        # (CQLSAC without sharing builds the actor's and the critic's encoders from the same class and keywords)
         if setting["mode"] == "regularised":
             extra = {"passive_dataset": passive_frames(cfg, spec.passive), "representation_alpha": setting["alpha"]}
     policy = "CnnPolicy" if cfg.data.obs == "Pixels" else "MlpPolicy"

@@ -157,6 +157,39 @@ def test_iql_shared_extractor_of_the_same_size_pairs_every_head(checkpoints):
     assert same == set(IQL_HEADS) and not shaped and not valued
 
 
+def each(checkpoint: str, freeze: bool = False) -> dict[str, Any]:
+    """phi for V, and a copy of it as Q's and the actor's own extractors (the swap's placement ``each``)."""
+    pk = pretrained_policy_kwargs(checkpoint, freeze=freeze)
+    return {**pk, "default_features_extractor_class": pk["features_extractor_class"],
+            "default_features_extractor_kwargs": pk["features_extractor_kwargs"]}
+
+
+def test_iql_copy_of_phi_in_every_network_pairs_the_heads_and_trains_apart(checkpoints, tmp_path):
+    """default_features_extractor_kwargs: each of V, Q and the actor starts from its own copy of phi, the heads
+    as in the none arm (same input size), the actor's loss moving only the actor's copy; save/load keeps it."""
+    model = make_iql(each(checkpoints[OBS_DIM]))
+    p = model.policy
+    copies = [p.vf_features_extractor, p.qf_features_extractor, p.pi_features_extractor]
+    assert all(isinstance(c, PretrainedFeaturesExtractor) for c in copies)
+    assert len({id(c) for c in copies}) == 3 and len({id(t) for c in copies for t in c.parameters()}) == sum(
+        len(list(c.parameters())) for c in copies)  # three modules, no tensor shared
+    assert same_tensors(copies[0], copies[1]) and same_tensors(copies[0], copies[2])  # all phi
+    same, shaped, valued = compare(make_iql(), model)
+    assert same == set(IQL_HEADS) and not shaped and not valued
+    obs = th.as_tensor(np.random.default_rng(2).uniform(-1, 1, (8, OBS_DIM)), dtype=th.float32)
+    p.actor_mean(obs).pow(2).sum().backward()
+    assert all(t.grad is not None for t in copies[2].parameters())
+    assert all(t.grad is None for c in copies[:2] for t in c.parameters())
+    model.save(tmp_path / "each")
+    loaded = IQL.load(tmp_path / "each", device="cpu").policy
+    assert loaded.default_features_extractor_class is PretrainedFeaturesExtractor
+    assert isinstance(loaded.pi_features_extractor, PretrainedFeaturesExtractor)
+    assert same_tensors(loaded.pi_features_extractor, copies[2])
+    frozen = make_iql(each(checkpoints[OBS_DIM], freeze=True)).policy
+    assert not any(t.requires_grad for c in (frozen.qf_features_extractor, frozen.pi_features_extractor)
+                   for t in c.parameters())
+
+
 def test_iql_rng_after_the_build_does_not_depend_on_the_extractor(checkpoints):
     states = [
         rng_after(make_iql, pk)
