@@ -190,6 +190,30 @@ def test_iql_copy_of_phi_in_every_network_pairs_the_heads_and_trains_apart(check
                    for t in c.parameters())
 
 
+def test_iql_frozen_copies_learn_what_one_frozen_shared_encoder_learns(checkpoints):
+    """Frozen, a copy of phi in every network and one phi shared by all three are the same learner: the same
+    heads after the same updates (the shared one computes the features once a batch)."""
+    from sb3_icvf.data import OfflineDataset
+
+    rng = np.random.default_rng(0)
+    n = 96
+    ends = np.zeros(n + 1, dtype=bool)
+    ends[-1] = True
+    data = OfflineDataset.from_arrays(
+        rng.uniform(-1, 1, (n + 1, OBS_DIM)).astype(np.float32), rng.uniform(-2, 2, (n, 1)).astype(np.float32),
+        rng.standard_normal(n).astype(np.float32), np.zeros(n, bool), episode_ends=ends)
+    models = []
+    for pk in (each(checkpoints[OBS_DIM], freeze=True),
+               pretrained(checkpoints[OBS_DIM], share_features_extractor=True)):
+        model = IQL("MlpPolicy", gym.make(ENV_ID), dataset=data, batch_size=16, seed=0, device="cpu",
+                    policy_kwargs={"net_arch": NET_ARCH, "actor": "gaussian", **pk})
+        models.append(model.learn(5))
+    for (name, a), (_, b) in zip(heads(models[0]).items(), heads(models[1]).items(), strict=True):
+        assert all(th.allclose(a[k], b[k], atol=1e-6) for k in a), name
+    untrained = make_iql(each(checkpoints[OBS_DIM], freeze=True))
+    assert not same_tensors(untrained.policy.actor_net, models[0].policy.actor_net)  # the updates moved the heads
+
+
 def test_iql_rng_after_the_build_does_not_depend_on_the_extractor(checkpoints):
     states = [
         rng_after(make_iql, pk)
