@@ -86,11 +86,18 @@ def test_atari_pretraining_curve_from_a_changed_init_measures_resumes_and_redraw
     rows = json.loads((out / "curve.json").read_text())
     assert [r["steps"] for r in rows] == [0, 5, 10] and rows[2]["train_seconds"] >= rows[1]["train_seconds"]
     assert 0.0 <= rows[-1]["action_probe"] <= 1.0 and rows[-1]["vzz_argmax_offset"] <= 10
-    assert ICVF.load(init).num_timesteps == 10
+    assert ICVF.load(init).num_timesteps == 10 and "untimed_steps" not in rows[-1]
+    ahead = ICVF.load(init, dataset=PassiveDataset.from_npz(passive))  # a stopped invocation's last checkpoint
+    ahead.fit(total_steps=13, checkpoint_path=init)
+    assert run(*base, "--targets", 15).returncode == 0
+    rows = json.loads((out / "curve.json").read_text())
+    assert rows[-1]["steps"] == 15 and rows[-1]["untimed_steps"] == 3 and "untimed_steps" not in rows[1]
+    assert "(+3 steps untimed)" in (out / "table.md").read_text()
+    assert (out / "curve.csv").read_text().splitlines()[0].endswith(",untimed_steps")
     (out / "curve.png").unlink()
     assert run(folder / "curve.py", "--passive", passive, "--probe", probe, "--checkpoint", init, "--out", out,
                "--targets", 10, "--plot-only").returncode == 0
-    assert (out / "curve.png").is_file() and (out / "table.md").read_text().count("\n") == 5
+    assert (out / "curve.png").is_file() and (out / "table.md").read_text().count("\n") == 6
     floor = run(folder / "majority.py", f"Toy={probe}", "--out", tmp_path / "majority.json")  # the probe's floor
     assert floor.returncode == 0, floor.stderr
     toy = json.loads((tmp_path / "majority.json").read_text())["Toy"]

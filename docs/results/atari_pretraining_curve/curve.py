@@ -4,7 +4,8 @@ probe (the Atari experiment's linear probe), phi's feature spread, and V(s, z, z
 of one held-out episode with the intention at its middle frame: its range and how far its maximum lies from
 the intention (issue target: range >= 1, maximum within 20 frames). One row per target, with the wall time
 spent training so far, into ``OUT/curve.csv`` and ``OUT/curve.json``; the checkpoint is saved at every
-target, so a stopped run resumes.
+target and every 500 steps, so a stopped run resumes. Steps a stopped invocation trained past its last row
+were not timed: the next row says how many (``untimed_steps``), so the wall time reads as a lower bound there.
 
 Usage: ``python curve.py --passive PASSIVE.npz --probe PROBE.npz --checkpoint CKPT.pt --out DIR
 --targets 4500 6000 ... [--lr LR]`` (CKPT is trained on in place: pass a copy). ``--lr`` continues the
@@ -83,11 +84,16 @@ def plot(rows: list[dict], path: Path, random_probe: float | None) -> None:
     plt.close(fig)
 
 
+def untimed_note(row: dict) -> str:
+    """The table's mark for a row whose wall time leaves out steps a stopped invocation trained."""
+    return f" (+{row['untimed_steps']} steps untimed)" if row.get("untimed_steps") else ""
+
+
 def write_table(rows: list[dict], path: Path) -> None:
     """The curve as a Markdown table (one row per target)."""
     lines = ["| steps | training wall time (s) | action probe | feature spread | V(s, z, z) range | argmax offset (frames) |",
              "|---|---|---|---|---|---|"]
-    lines += [f"| {r['steps']} | {r['train_seconds']:.0f} | {r['action_probe']:.3f} | {r['feature_spread']:.2e} | "
+    lines += [f"| {r['steps']} | {r['train_seconds']:.0f}{untimed_note(r)} | {r['action_probe']:.3f} | {r['feature_spread']:.2e} | "
               f"{r['vzz_range']:.2e} | {r['vzz_argmax_offset']} |" for r in rows]
     path.write_text("\n".join(lines) + "\n")
 
@@ -128,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     rows_path = out / "curve.json"
     rows = json.loads(rows_path.read_text()) if rows_path.is_file() else []
     trained_s = rows[-1]["train_seconds"] if rows else 0.0
+    # steps a stopped invocation trained past the last row (to its last checkpoint): their time was not timed
+    untimed = int(model.num_timesteps) - rows[-1]["steps"] if rows else 0
     if not rows:
         rows.append({"steps": int(model.num_timesteps), "train_seconds": 0.0,
                      "learning_rate": model.config.learning_rate, **measure(model, obs, actions, test, int(data.action_space.n), window)})
@@ -139,10 +147,13 @@ def main(argv: list[str] | None = None) -> int:
         trained_s += time.perf_counter() - t0
         rows.append({"steps": int(model.num_timesteps), "train_seconds": round(trained_s, 1),
                      "learning_rate": model.config.learning_rate, **measure(model, obs, actions, test, int(data.action_space.n), window)})
+        if untimed > 0:
+            rows[-1]["untimed_steps"] = untimed
+            untimed = 0
         print(json.dumps(rows[-1]), flush=True)
         write_json(rows_path, rows)
         with open(out / "curve.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[-1]))
+            writer = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)), restval="")
             writer.writeheader()
             writer.writerows(rows)
         plot(rows, out / "curve.png", args.random_probe)
