@@ -609,12 +609,12 @@ def test_each_placement_gives_every_network_its_own_copy_of_phi(tmp_path: Path, 
     from sb3_icvf.extractor import PretrainedFeaturesExtractor
 
     values = _cqlsac_values(tmp_path, f"downstream.algo={algo}", "downstream.placement=each",
-                            "downstream.mode=finetuned", "downstream.steps=4", "downstream.eval_interval=2")
+                            "downstream.mode=regularised", "downstream.steps=4", "downstream.eval_interval=2")
     values["arms"] = ["none", "icvf_cross"]
     cfg = es.SwapConfig.from_dict(values)
     out = tmp_path / "out"
     result = es.run_embodiment_swap(cfg, out, log=lambda _: None)
-    assert "finetuned, each" in result["table"]
+    assert "regularised, each" in result["table"]
     env = es.make_env(cfg.data)
     model = es.build_unit(cfg, "icvf_cross", 0, env, es.labelled_data(cfg, "icvf_cross", 0))
     phi = PretrainedFeaturesExtractor(model.observation_space, es.pretrain_path(cfg, "icvf_cross", 0), freeze=False)
@@ -628,6 +628,7 @@ def test_each_placement_gives_every_network_its_own_copy_of_phi(tmp_path: Path, 
         assert not model.actor.detach_features and model.critic_target.features_extractor is not copies[0]
     assert len({id(c) for c in copies}) == len(copies)
     assert all(isinstance(c, PretrainedFeaturesExtractor) for c in copies)
+    assert model.regularizer is not None and model._representation_extractor() is copies[0]  # V's / the critic's
     assert all(th.equal(v, phi.state_dict()[k]) for c in copies for k, v in c.state_dict().items())
     before = [{k: v.clone() for k, v in c.state_dict().items()} for c in copies]
     model.learn(2)
