@@ -16,7 +16,8 @@ from sb3_contrib import QRDQN
 from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_icvf.algos.offline import OfflineAlgorithmMixin
+from sb3_icvf.algos.offline import OfflineAlgorithmMixin, as_augmentation
+from sb3_icvf.data.augment import ImageAugmentation
 
 
 def fused_adam_kwargs(policy_kwargs: dict[str, Any] | None, batch_size: int) -> dict[str, Any]:
@@ -46,6 +47,8 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
     :param td_weight: weight of the quantile TD loss (0 with ``cql_alpha=1``: behaviour cloning; the target
         network is then never evaluated).
     :param n_step: rewards summed before bootstrapping (1: one-step TD; sparse-reward games learn faster with 3).
+    :param augmentation: image augmentation of every batch's observations and next observations (an
+        :class:`~sb3_icvf.data.augment.ImageAugmentation` or its keys, e.g. ``{"pad": 4}``).
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added each step (0 = off; 10 in the paper's Atari runs).
     :param kwargs: passed to ``QRDQN`` (policy_kwargs, tensorboard_log, verbose, seed, device, ...).
@@ -66,6 +69,7 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
         max_grad_norm: float | None = None,
         td_weight: float = 1.0,
         n_step: int = 1,
+        augmentation: dict[str, Any] | ImageAugmentation | None = None,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
         _init_setup_model: bool = True,
@@ -84,6 +88,7 @@ class CQLQRDQN(OfflineAlgorithmMixin, QRDQN):
         self.cql_alpha = cql_alpha
         self.td_weight = float(td_weight)
         self.n_step = int(n_step)
+        self.augmentation = as_augmentation(augmentation)
         self.eval_epsilon = eval_epsilon
         self.representation_alpha = representation_alpha
         kwargs["policy_kwargs"] = fused_adam_kwargs(kwargs.get("policy_kwargs"), batch_size)

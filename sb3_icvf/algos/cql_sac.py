@@ -36,7 +36,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_icvf.algos.iql.policies import ComponentRNG
-from sb3_icvf.algos.offline import OfflineAlgorithmMixin
+from sb3_icvf.algos.offline import OfflineAlgorithmMixin, as_augmentation
+from sb3_icvf.data.augment import ImageAugmentation
 
 
 def _require_box(action_space: Any, what: str) -> None:
@@ -174,6 +175,8 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
     :param bc_steps: gradient steps of behaviour cloning before SAC's actor loss: the actor maximises the
         data actions' log-likelihood (with the entropy bonus) while the critic trains as usual (the CQL
         reference's ``policy_eval_start``, CORL's ``bc_steps``; 0 = off).
+    :param augmentation: image augmentation of every batch's observations and next observations (an
+        :class:`~sb3_icvf.data.augment.ImageAugmentation` or its keys, e.g. ``{"pad": 4}``: DrQ's random shift).
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added to the critic's loss each step (0 = off).
     :param policy_kwargs: e.g. ``features_extractor_class=PretrainedFeaturesExtractor``,
@@ -212,6 +215,7 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         cql_importance_sample: bool = True,
         backup_entropy: bool = False,
         bc_steps: int = 0,
+        augmentation: dict[str, Any] | ImageAugmentation | None = None,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
@@ -246,6 +250,7 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         self.cql_importance_sample = cql_importance_sample
         self.backup_entropy = backup_entropy
         self.bc_steps = int(bc_steps)
+        self.augmentation = as_augmentation(augmentation)
         self.actor_learning_rate = actor_learning_rate
         self.representation_alpha = representation_alpha
         self.log_cql_alpha: th.Tensor | None = None

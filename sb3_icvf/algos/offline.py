@@ -17,7 +17,17 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_icvf.checkpoint import check_space_compatible
+from sb3_icvf.data.augment import ImageAugmentation
 from sb3_icvf.regularizer import PretrainRegularizer
+
+
+def as_augmentation(value: Any) -> ImageAugmentation | None:
+    """A learner's ``augmentation`` argument as an :class:`ImageAugmentation` (None, or the identity: none);
+    a mapping is read by :meth:`ImageAugmentation.from_dict`, so an unknown key is named."""
+    if value is None:
+        return None
+    augmentation = value if isinstance(value, ImageAugmentation) else ImageAugmentation.from_dict(value)
+    return None if augmentation.is_identity else augmentation
 
 
 class DatasetReplayBuffer:
@@ -30,12 +40,24 @@ class DatasetReplayBuffer:
     With ``n_step > 1`` each sample is an n-step transition, as SB3's ``NStepReplayBuffer`` gives it:
     the discounted sum of up to ``n_step`` rewards of the same episode, the observation after the last
     of them, its termination, and ``discounts = gamma ** k`` (k: the steps summed, fewer at an episode's end).
+
+    With ``augmentation`` (image observations only) the observations and the next observations of every batch
+    are augmented independently, as DrQ does for pixel RL; the batch stays on the 0-255 scale SB3's
+    preprocessing divides, as floats.
     """
 
     def __init__(self, dataset: Any, action_space: spaces.Space, device: th.device, seed: int | None = None,
-                 n_step: int = 1, gamma: float = 0.99) -> None:
+                 n_step: int = 1, gamma: float = 0.99, augmentation: ImageAugmentation | None = None) -> None:
         if isinstance(n_step, bool) or int(n_step) != n_step or n_step < 1:
             raise ValueError(f"n_step must be a positive integer, got {n_step!r}")
+        if augmentation is not None and not _is_image(dataset.observation_space):
+            raise ValueError(f"augmentation is for image observations (uint8, channel first); this dataset's "
+                             f"observation space is {dataset.observation_space}")
+        self.augmentation = augmentation
+        self._generator: th.Generator | None = None
+        if augmentation is not None:
+            self._generator = th.Generator(device=device)
+            self._generator.manual_seed(int(np.random.default_rng(seed).integers(2**62)))
         self.dataset = dataset
         self.action_space = action_space
         self.device = device
@@ -92,21 +114,34 @@ class DatasetReplayBuffer:
         def to(x: np.ndarray) -> th.Tensor:
             return th.as_tensor(x, device=self.device)
 
+        def frames(x: np.ndarray) -> th.Tensor:
+            if self.augmentation is None:
+                return to(x)
+            images = to(x).float().div_(255.0)  # ImageAugmentation works on [0, 1]
+            return self.augmentation(images, generator=self._generator).mul_(255.0)
+
         return ReplayBufferSamples(
-            observations=to(batch["observations"]),
+            observations=frames(batch["observations"]),
             actions=to(actions),
-            next_observations=to(batch["next_observations"]),
+            next_observations=frames(batch["next_observations"]),
             dones=to(np.asarray(batch["dones"], dtype=np.float32).reshape(batch_size, 1)),
             rewards=to(np.asarray(batch["rewards"], dtype=np.float32).reshape(batch_size, 1)),
             discounts=discounts,
         )
 
 
+def _is_image(space: spaces.Space) -> bool:
+    """A channel-first uint8 image Box, as an offline dataset of frames presents its observations."""
+    return isinstance(space, spaces.Box) and space.dtype == np.uint8 and len(space.shape) == 3
+
+
 class OfflineAlgorithmMixin:
     """Offline training for SB3 off-policy algorithms (mix in before the algorithm class).
 
     Also carries the representation regulariser: with ``representation_alpha > 0`` and a passive
-    dataset, each gradient step adds ``alpha * ICVF loss`` through the learner's ICVF extractor.
+    dataset, each gradient step adds ``alpha * ICVF loss`` through the learner's ICVF extractor; and the
+    batches' image augmentation (``augmentation``, set by each learner's constructor; see
+    :class:`DatasetReplayBuffer`).
     """
 
     # what every offline learner passes to its SB3 parent: no buffer of its own, no rollouts
@@ -116,6 +151,7 @@ class OfflineAlgorithmMixin:
     passive_dataset: Any = None
     regularizer: PretrainRegularizer | None = None
     representation_alpha: float = 0.0
+    augmentation: ImageAugmentation | None = None
 
     def _representation_extractor(self) -> Any:
         """The features extractor that carries the pretrained representation (per algorithm)."""
@@ -149,7 +185,7 @@ class OfflineAlgorithmMixin:
         self.dataset = dataset
         self.replay_buffer = DatasetReplayBuffer(  # type: ignore[assignment]
             dataset, self.action_space, self.device, self.seed, n_step=getattr(self, "n_step", 1),
-            gamma=float(getattr(self, "gamma", 0.99)))
+            gamma=float(getattr(self, "gamma", 0.99)), augmentation=self.augmentation)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "dataset", "passive_dataset", "regularizer"]  # type: ignore[misc]
@@ -193,4 +229,4 @@ class OfflineAlgorithmMixin:
         return self
 
 
-__all__ = ["DatasetReplayBuffer", "OfflineAlgorithmMixin"]
+__all__ = ["DatasetReplayBuffer", "OfflineAlgorithmMixin", "as_augmentation"]

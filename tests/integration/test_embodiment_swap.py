@@ -200,9 +200,10 @@ def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path, algo: str) -> None
     values["data"].update(frames=300)
     values["pretrain"].update(steps=3, icvf={"augmentation": {"pad": 4}, "batch_size": 8})
     values["downstream"].update(transitions=100, steps=4, eval_interval=2, eval_episodes=1,
-                                net_arch=[16], iql={"batch_size": 8})
+                                net_arch=[16], iql={"batch_size": 8, "augmentation": {"pad": 4}})
     if algo == "cqlsac":  # the config's learner
-        values["downstream"].update(algo="cqlsac", cqlsac={"batch_size": 8, "cql_n_actions": 2})
+        values["downstream"].update(algo="cqlsac", cqlsac={"batch_size": 8, "cql_n_actions": 2,
+                                                           "augmentation": {"pad": 4}})
     else:
         values["downstream"].update(algo="iql", cqlsac={})
     cfg = es.SwapConfig.from_dict(values)
@@ -225,7 +226,13 @@ def test_pixels_config_first_steps_run_on_cpu(tmp_path: Path, algo: str) -> None
             model = CQLSAC.load(final_model_path(es.unit_partial(cfg, arm, 0)), device="cpu")
             assert isinstance(model.critic.features_extractor, kind)
             assert model.actor.features_extractor is model.critic.features_extractor and model.actor.detach_features
+            assert model.augmentation.pad == 4  # the learner's batches were shifted
         assert isinstance(model.critic.features_extractor.encoder, ImpalaEncoder)  # phi's IMPALA, from pre-training
+    else:
+        from sb3_icvf.algos import IQL
+        from sb3_icvf.experiments.common import final_model_path
+
+        assert IQL.load(final_model_path(es.unit_partial(cfg, "none", 0)), device="cpu").augmentation.pad == 4
 
 
 def test_script_overrides_and_missing_config(tmp_path: Path) -> None:
@@ -519,6 +526,8 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
         (["downstream.iql={learning_rate:0.001}"], r"unknown downstream.iql keys \['learning_rate:0.001'\].*learning_rate"),
         (["downstream.iql={seed: 3}"], r"downstream.iql sets \['seed'\], which the experiment sets itself"),
         (["downstream.iql={expectile: 1.5}"], "downstream.iql .*expectile"),
+        (["downstream.iql={augmentation: {pda: 4}}"], r"downstream.iql .*unknown augmentation keys \['pda'\]"),
+        (["downstream.cqlsac={augmentation: {pad: 4}}"], "downstream.cqlsac set augmentation, which is for Pixels"),
     ],
 )
 def test_bad_cqlsac_config_is_an_error_at_load(tmp_path: Path, more: list[str], message: str) -> None:

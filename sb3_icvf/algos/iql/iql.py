@@ -17,7 +17,8 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_icvf.algos.iql.policies import CnnPolicy, IQLPolicy, MlpPolicy, MultiInputPolicy
-from sb3_icvf.algos.offline import OfflineAlgorithmMixin
+from sb3_icvf.algos.offline import OfflineAlgorithmMixin, as_augmentation
+from sb3_icvf.data.augment import ImageAugmentation
 
 
 class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
@@ -34,6 +35,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
     :param temperature: inverse temperature beta of the advantage weights (3.0; mazes use 10).
     :param max_weight: clip of exp(beta * advantage).
     :param actor_lr_schedule: "constant" or "cosine" (cosine decay of the actor's lr over learn()).
+    :param augmentation: image augmentation of every batch's observations and next observations, an
+        :class:`~sb3_icvf.data.augment.ImageAugmentation` or its keys (e.g. ``{"pad": 4}``: DrQ's random shift);
+        image observations only.
     :param passive_dataset: passive data for the representation regulariser.
     :param representation_alpha: weight of the ICVF loss added to V's loss each step (0 = off;
         the paper used 100 for Antmaze, 10 for XMagical).
@@ -61,6 +65,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         temperature: float = 3.0,
         max_weight: float = 100.0,
         actor_lr_schedule: str = "constant",
+        augmentation: dict[str, Any] | ImageAugmentation | None = None,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
@@ -76,6 +81,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             raise ValueError("temperature must be >= 0 and max_weight > 0")
         if actor_lr_schedule not in ("constant", "cosine"):
             raise ValueError(f"unknown actor_lr_schedule {actor_lr_schedule!r}; valid: 'constant', 'cosine'")
+        self.augmentation = as_augmentation(augmentation)
         super().__init__(
             policy,
             env,

@@ -163,6 +163,10 @@ class SwapConfig(Sections):
         if iql and isinstance(arch, dict) and set(arch) != {"pi", "qf", "vf"}:
             raise ValueError(f"downstream.net_arch of the IQL units (arms {iql}) needs keys pi, qf and vf, "
                              f"got {sorted(arch)}")
+        augmented = [f"downstream.{k}" for k in ("iql", "cqlsac") if getattr(self.downstream, k).get("augmentation")]
+        if augmented and self.data.obs != "Pixels":  # the learners augment frames only
+            raise ValueError(f"{' and '.join(augmented)} set augmentation, which is for Pixels frames; "
+                             f"data.obs is {self.data.obs!r}")
         if self.data.obs == "Pixels":
             self._check_frame_size()
 
