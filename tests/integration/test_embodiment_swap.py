@@ -68,6 +68,7 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "units.json").read_text())["none-s0"] == pytest.approx(units["none-s0"])
     for v in units.values():
         assert 0 <= v["v_return_r2"] <= 1 and 0 < v["ess_fraction"] <= 1
+        assert v["actor_action_std"] >= 0 and v["data_action_std"] > 0 and 0 <= v["actor_features_varying"] <= 1
         assert 0 < v["expert_share"] < 1 and 0 <= v["expert_weight_share"] <= 1
     with pytest.raises(SystemExit):  # a unit the run did not train
         trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
@@ -501,6 +502,7 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
         assert "v_return_r2" not in v and v["encoder_return_r2"] <= 1 and 0 <= v["q_return_r2"] <= 1
         assert 0 <= v["data_over_random"] <= 1 and 0 <= v["data_over_actor"] <= 1 and 0 < v["rows_ranked"] <= 64
         assert np.isfinite(v["actor_q_gain"]) and v["actor_gap_data"] >= 0 and v["zero_gap_data"] > 0
+        assert v["actor_action_std"] >= 0 and 0 <= v["actor_features_varying"] <= 1
     assert units["icvf_cross-s0"]["actor_gap"] > 0 and "actor_gap" not in units["none-s0"]
     with pytest.raises(ValueError, match="not one"):  # behaviour cloning's IQL actor has no critic to read
         es.trained_unit_probe(cfg, "bc_expert", 0)

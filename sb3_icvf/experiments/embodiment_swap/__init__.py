@@ -52,6 +52,7 @@ from sb3_icvf.experiments.embodiment_swap.arms import (
 )
 from sb3_icvf.experiments.embodiment_swap.config import DataConfig, DownstreamConfig, SwapConfig
 from sb3_icvf.experiments.embodiment_swap.probes import (
+    actor_responsiveness,
     cqlsac_unit_links,
     discounted_returns,
     plot_vzz,
@@ -102,6 +103,6 @@ __all__ = [
     "data_path", "discounted_returns", "downstream_one", "episode_steps", "evaluate", "finished_units",
     "labelled_data", "load_embodiment", "make_env", "passive_frames", "plot_curves", "plot_vzz", "pretrain_key",
     "pretrain_one", "pretrain_path", "pretrains", "read_metrics", "register_arm", "run_embodiment_swap",
-    "cqlsac_unit_links", "probe_rows", "random_init_features", "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe",
+    "actor_responsiveness", "cqlsac_unit_links", "probe_rows", "random_init_features", "run_probes", "shares_untrained_encoder", "state_targets", "state_twin", "summarise", "trained_unit_probe",
     "unit_algo", "unit_key", "unit_learner", "unit_partial", "unit_path", "value_head_layers", "value_head_probe",
 ]

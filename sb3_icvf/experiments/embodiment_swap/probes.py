@@ -200,7 +200,8 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     discounted returns (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return),
     and the advantage weights its actor trained with on ``rows`` of its own labelled data
     (`probes.advantage_weight_stats`). CQLSAC (`cqlsac_unit_links`): the encoder's fit, the critic's ranking of
-    the expert's actions and the actor's use of them. With ``against`` (another arm), ``actor_gap``: the mean
+    the expert's actions and the actor's use of them. Both: whether the actor reacts to the frames at all
+    (:func:`actor_responsiveness`). With ``against`` (another arm), ``actor_gap``: the mean
     |action difference| of the two arms' actors (same seed) on the held-out frames, left out where that arm has
     no kept model. It reads the units' kept models: the experiment must have run them."""
     model = _finished_unit(cfg, arm, seed)
@@ -219,6 +220,8 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     else:
         stats = _iql_unit_links(model, raw[test], returns[test], data.get(idx), expert)
         actor_mean = _iql_actor
+    stats.update(actor_responsiveness(model, raw[test], mixed.actions[keep[test]], mixed.action_space,
+                                      cqlsac=unit_algo(cfg.downstream, arm) == "cqlsac"))
     if against is not None and against != arm:
         try:
             other = _finished_unit(cfg, against, seed)
@@ -229,6 +232,29 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
             gap = actor_mean(model, raw[test]) - other_mean(other, raw[test])
             stats["actor_gap"] = float(np.abs(gap).mean())
     return stats
+
+
+def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, action_space: Any,
+                         cqlsac: bool = False) -> dict[str, float]:
+    """Does the actor act on what it sees? On the held-out frames ``obs``: ``actor_action_std``, the std of its
+    deterministic action over frames (mean over action dimensions, in [-1, 1] units), beside
+    ``data_action_std``, the data's on the same rows; and ``actor_features_varying``, the share of its
+    encoder's features that vary over those frames (a ReLU encoder whose units all died reads every frame the
+    same, and its actor plays one constant action, whatever it scores)."""
+    policy = model.policy
+    if cqlsac:
+        actor = _cqlsac_actor(model, obs)
+        features = _batched(policy, lambda o: policy.actor.extract_features(o, policy.actor.features_extractor), obs)
+    else:
+        actor = _iql_actor(model, obs)
+        features = _batched(policy, lambda o: policy.extract_features(o, policy.pi_features_extractor), obs)
+    act = np.asarray(data_actions, dtype=np.float64).reshape(len(obs), -1)
+    low, high = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
+    act = 2.0 * (act - low) / (high - low) - 1.0
+    features = np.asarray(features, dtype=np.float64).reshape(len(obs), -1)
+    return {"actor_action_std": float(np.asarray(actor, np.float64).std(0).mean()),
+            "data_action_std": float(act.std(0).mean()),
+            "actor_features_varying": float(np.mean(features.std(0) > 1e-6))}
 
 
 def _iql_actor(model: Any, obs: np.ndarray) -> np.ndarray:
@@ -327,6 +353,6 @@ def plot_vzz(cfg: SwapConfig, ckpts: dict[str, str], path: Path) -> None:
 
 
 __all__ = [
-    "cqlsac_unit_links", "discounted_returns", "plot_vzz", "probe_rows", "random_init_features", "run_probes",
+    "actor_responsiveness", "cqlsac_unit_links", "discounted_returns", "plot_vzz", "probe_rows", "random_init_features", "run_probes",
     "state_targets", "state_twin", "trained_unit_probe", "value_head_layers", "value_head_probe"
 ]
