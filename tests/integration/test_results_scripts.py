@@ -102,3 +102,31 @@ def test_atari_pretraining_curve_from_a_changed_init_measures_resumes_and_redraw
     assert floor.returncode == 0, floor.stderr
     toy = json.loads((tmp_path / "majority.json").read_text())["Toy"]
     assert 0 < toy["majority_accuracy"] <= 1 and abs(sum(toy["test_action_shares"]) - 1) < 1e-9
+
+
+def test_constant_floor_scores_constant_actions_and_a_units_constant_twin(tmp_path: Path) -> None:
+    """constant_floor.py: constant actions on the swap's evaluation episodes, and a unit beside its own mean
+    action held constant (an untrained IQL here), into one JSON with the best constant action; a missing model
+    is named."""
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.experiments import embodiment_swap as es
+
+    config = ROOT / "zoo_configs/experiments/embodiment_swap_smoke.yml"
+    sets = ["--set", "downstream.eval_episodes=2"]
+    cfg = es.SwapConfig.from_yaml(config)
+    unit = tmp_path / "unit.zip"
+    IQL("MlpPolicy", es.make_env(cfg.data), seed=0, device="cpu").save(unit)
+    script = ROOT / "docs/results/embodiment_swap_pixels_headroom/constant_floor.py"
+    run = subprocess.run([sys.executable, str(script), "--config", str(config), *sets, "--speeds", "0", "1",
+                          "--unit", f"untrained={unit}", "--json", str(tmp_path / "floor.json")],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    out = json.loads((tmp_path / "floor.json").read_text())
+    labels = [r["label"] for r in out["rows"]]
+    assert labels == ["constant", "constant", "untrained", "untrained (its mean action, held)"]
+    assert out["best_constant"]["eval_score"] == max(r["eval_score"] for r in out["rows"][:2])
+    assert all(0 <= r["eval_score"] <= 1 for r in out["rows"]) and len(out["rows"][2]["action_std"]) == 3
+    missing = subprocess.run([sys.executable, str(script), "--config", str(config), *sets, "--speeds",
+                              "--unit", f"x={tmp_path / 'nope.zip'}", "--json", str(tmp_path / "f.json")],
+                             cwd=tmp_path, capture_output=True, text=True)
+    assert missing.returncode != 0 and "--unit x: no model at" in missing.stderr
