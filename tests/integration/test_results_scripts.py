@@ -130,3 +130,29 @@ def test_constant_floor_scores_constant_actions_and_a_units_constant_twin(tmp_pa
                               "--unit", f"x={tmp_path / 'nope.zip'}", "--json", str(tmp_path / "f.json")],
                              cwd=tmp_path, capture_output=True, text=True)
     assert missing.returncode != 0 and "--unit x: no model at" in missing.stderr
+
+
+def test_headroom_collect_rows_tests_the_oracle_against_the_frame_blind_floor(tmp_path: Path) -> None:
+    """collect_rows.py: the scout table and summary from unit records; with --floor, each evaluated unit's
+    constant twin in the table and whether the oracle clears the best frame-blind score."""
+    def unit(name: str, scores: list[float]) -> str:
+        rows = [{"seed": 100, "step": 100 * (i + 1), "eval_score": v, "eval_score_std": 0.1, "seconds": 1.0 + i}
+                for i, v in enumerate(scores)]
+        (tmp_path / name).write_text(json.dumps({"rows": rows}))
+        return str(tmp_path / name)
+
+    floor = tmp_path / "floor.json"
+    floor.write_text(json.dumps({"rows": [
+        {"label": "constant", "eval_score": 0.2, "action": [1, 0, -1]},
+        {"label": "v/oracle", "eval_score": 0.37, "action_std": [0, 0, 0]},
+        {"label": "v/oracle (its mean action, held)", "eval_score": 0.37, "action": [0.3, 0, -1]}]}))
+    script = ROOT / "docs/results/embodiment_swap_pixels_headroom/collect_rows.py"
+    run = subprocess.run([sys.executable, str(script), str(tmp_path / "out"), f"v:none:IQL:{unit('n.json', [0, 0.01])}",
+                          f"v:oracle:IQL:{unit('o.json', [0.1, 0.37])}", "--floor", str(floor)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((tmp_path / "out/summary.json").read_text())
+    assert summary["v/oracle_at_least_3x_none"] and not summary["v/oracle_at_least_0.5"]
+    assert summary["frame_blind_floor"] == 0.37 and summary["v/oracle_above_frame_blind_floor"] is False
+    table = (tmp_path / "out/table.md").read_text().splitlines()
+    assert table[0].endswith("frame-blind twin |") and table[3].endswith("| 0.370 |") and table[2].endswith("| - |")

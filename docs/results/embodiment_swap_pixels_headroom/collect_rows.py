@@ -3,8 +3,12 @@ rows at every evaluation, so a unit stopped early still says what it reached): `
 evaluation), ``summary.json`` (per variant and arm: the last step reached, its score, the best score and the
 issue's two tests: oracle >= 0.5, and oracle >= 3x none) and ``table.md``.
 
-Usage: ``python collect_rows.py OUT_DIR VARIANT:ARM:LEARNER:UNIT.json [...]`` (UNIT.json a unit's record under
-the run's cache, e.g. ``results/cache/embodiment_swap/cqlsac/oracle-s100-<key>.json``).
+Usage: ``python collect_rows.py OUT_DIR VARIANT:ARM:LEARNER:UNIT.json [...] [--floor FLOOR.json ...]`` (UNIT.json
+a unit's record under the run's cache, e.g. ``results/cache/embodiment_swap/cqlsac/oracle-s100-<key>.json``).
+With ``--floor`` (``constant_floor.py``'s output) the table gives each unit it evaluated the score of its own
+mean action held constant ("frame-blind twin"), and ``summary.json`` the floor (the best frame-blind score
+there) and, per variant, whether the oracle's last score clears it: a margin over ``none`` below that floor
+can be two constant actions.
 """
 
 from __future__ import annotations
@@ -16,8 +20,18 @@ from pathlib import Path
 
 
 def main(argv: list[str]) -> int:
+    argv, floors = list(argv), []
+    while "--floor" in argv:
+        at = argv.index("--floor")
+        floors.append(json.loads(Path(argv[at + 1]).read_text()))
+        del argv[at:at + 2]
+    twins = {r["label"].removesuffix(" (its mean action, held)"): r["eval_score"] for f in floors for r in f["rows"]
+             if r["label"].endswith(" (its mean action, held)")}
+    floor = max((r["eval_score"] for f in floors for r in f["rows"] if "action" in r), default=None)
     out, items = Path(argv[0]), argv[1:]
     rows, summary = [], {}
+    if floor is not None:
+        summary["frame_blind_floor"] = floor
     for item in items:
         variant, arm, learner, path = item.split(":", 3)
         unit = json.loads(Path(path).read_text())
@@ -37,18 +51,26 @@ def main(argv: list[str]) -> int:
             summary[f"{variant}/oracle_at_least_0.5"] = oracle >= 0.5
         if oracle is not None and none is not None:
             summary[f"{variant}/oracle_at_least_3x_none"] = oracle >= 3 * none and oracle > 0
+        if oracle is not None and floor is not None:
+            summary[f"{variant}/oracle_above_frame_blind_floor"] = oracle > floor
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "scout.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    lines = ["| variant | arm | learner | evaluations (step: eval_score) | last step | last score |", "|---|---|---|---|---|---|"]
+    head = "| variant | arm | learner | evaluations (step: eval_score) | last step | last score |"
+    lines = [head + (" frame-blind twin |" if twins else ""), "|---|---|---|---|---|---|" + ("---|" if twins else "")]
     for item in items:
         variant, arm, learner, _ = item.split(":", 3)
         evals = [r for r in rows if r["variant"] == variant and r["arm"] == arm]
         curve = ", ".join(f"{r['step']}: {r['eval_score']:.3f}" for r in evals)
-        lines.append(f"| {variant} | {arm} | {learner} | {curve} | {evals[-1]['step']} | {evals[-1]['eval_score']:.3f} |")
+        line = f"| {variant} | {arm} | {learner} | {curve} | {evals[-1]['step']} | {evals[-1]['eval_score']:.3f} |"
+        if twins:  # the twin of the unit's last model, or of a partial one (label "variant/arm@step")
+            found = [f"{v:.3f}" + (f" (at {k.split('@')[1]})" if "@" in k else "") for k, v in twins.items()
+                     if k.split("@")[0] == f"{variant}/{arm}"]
+            line += f" {', '.join(found) or '-'} |"
+        lines.append(line)
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
