@@ -424,6 +424,8 @@ class CQLSAC(OfflineAlgorithmMixin, SAC):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/ent_coef", float(ent_coef))
         self.logger.record("train/actor_loss", float(actor_loss.detach()))
+        # the spread of the actor's mean (pre-squash) over the batch: near 0 means it ignores the frames
+        self.logger.record("train/actor_action_std", float(mean.detach().std(0).mean()))
         self.logger.record("train/critic_loss", float(td_loss.detach()))
         self.logger.record("train/cql_gap", float(gap.detach().mean()))
         self.logger.record("train/cql_alpha", float(cql_weight))

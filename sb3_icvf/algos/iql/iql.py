@@ -143,6 +143,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         encoder's output on ``obs`` when the caller has it (the actor reads it detached), so it is not recomputed."""
         weight = th.exp(self.temperature * advantage).clamp(max=self.max_weight)
         mean = self.policy.actor_mean(obs) if features is None else self.policy.actor_mean_from_features(features)
+        self._actor_batch_std = mean.detach().std(0).mean()  # logged: 0 when the actor plays one action everywhere
         if self.policy.actor_type == "gaussian":
             log_std = self.policy.actor_log_std()
             bc = (((actions - mean) / log_std.exp()).square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
@@ -198,12 +199,15 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         self.logger.record("train/critic_loss", float(q_loss.detach()))
         self.logger.record("train/actor_loss", float(pi_loss.detach()))
         self.logger.record("train/advantage", float(advantage.mean()))
+        # the spread of the actor's (tanh) action over the batch: near 0 means it ignores the frames
+        self.logger.record("train/actor_action_std", float(self._actor_batch_std))
         if extra is not None:
             self.logger.record("train/representation_loss", float(extra.detach()))
 
     def _excluded_save_params(self) -> list[str]:
-        """The cached parameter lists are rebuilt by ``_setup_model`` (kept out of the zip's pickled data)."""
-        return [*super()._excluded_save_params(), "_q_params", "_q_target_params"]
+        """The cached parameter lists are rebuilt by ``_setup_model``, and the last batch's logged statistic is
+        not state (both kept out of the zip's pickled data)."""
+        return [*super()._excluded_save_params(), "_q_params", "_q_target_params", "_actor_batch_std"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

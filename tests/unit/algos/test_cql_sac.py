@@ -111,7 +111,8 @@ def test_learn_takes_n_gradient_steps_and_never_steps_the_env(data):
     model.learn(5, reset_num_timesteps=False)
     assert (model._n_updates, model.num_timesteps, env.n_steps) == (17, 17, 0)
     logged = model.logger.name_to_value
-    for key in ("train/critic_loss", "train/actor_loss", "train/cql_gap", "train/cql_alpha", "train/ent_coef"):
+    for key in ("train/critic_loss", "train/actor_loss", "train/cql_gap", "train/cql_alpha", "train/ent_coef",
+                "train/actor_action_std"):
         assert math.isfinite(logged[key]), key
     assert logged["train/cql_alpha"] == 5.0
     assert TopLevelCQLSAC is CQLSAC

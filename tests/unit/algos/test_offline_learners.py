@@ -516,6 +516,12 @@ def test_iql_train_uses_min_of_target_heads_and_v_of_next_obs(datasets):
     assert seen["q"].shape == (2, BATCH)
     logged = model.logger.name_to_value
     assert logged["train/value_loss"] == pytest.approx(value_loss(seen["v"], seen["target_q"]).item(), rel=1e-5)
+    assert logged["train/actor_action_std"] > 0  # the actor's action varies over the batch
+    with th.no_grad():
+        for param in policy.actor_net.parameters():  # a constant actor: tanh(0) for every frame
+            param.zero_()
+    model.train(1, BATCH)
+    assert model.logger.name_to_value["train/actor_action_std"] == 0
 
 
 def test_iql_target_polyak_update(datasets):
