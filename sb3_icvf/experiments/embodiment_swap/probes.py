@@ -238,7 +238,8 @@ def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, 
                          cqlsac: bool = False) -> dict[str, float]:
     """Does the actor act on what it sees? On the held-out frames ``obs``: ``actor_action_std``, the std of its
     deterministic action over frames (mean over action dimensions, in [-1, 1] units), beside
-    ``data_action_std``, the data's on the same rows; and ``actor_features_varying``, the share of its
+    ``data_action_std``, the data's on the same rows; ``actor_data_corr_<d>``, the correlation of action dimension
+    d with the data's (where both vary); and ``actor_features_varying``, the share of its
     encoder's features that vary over those frames (a ReLU encoder whose units all died reads every frame the
     same, and its actor plays one constant action, whatever it scores)."""
     policy = model.policy
@@ -252,9 +253,13 @@ def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, 
     low, high = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
     act = 2.0 * (act - low) / (high - low) - 1.0
     features = np.asarray(features, dtype=np.float64).reshape(len(obs), -1)
-    return {"actor_action_std": float(np.asarray(actor, np.float64).std(0).mean()),
-            "data_action_std": float(act.std(0).mean()),
-            "actor_features_varying": float(np.mean(features.std(0) > 1e-6))}
+    actor = np.asarray(actor, np.float64).reshape(len(obs), -1)
+    out = {"actor_action_std": float(actor.std(0).mean()), "data_action_std": float(act.std(0).mean()),
+           "actor_features_varying": float(np.mean(features.std(0) > 1e-6))}
+    for d in range(act.shape[1]):  # how closely each action dimension follows the data's (where both vary)
+        if act[:, d].std() > 1e-8 and actor[:, d].std() > 1e-8:
+            out[f"actor_data_corr_{d}"] = float(np.corrcoef(actor[:, d], act[:, d])[0, 1])
+    return out
 
 
 def _iql_actor(model: Any, obs: np.ndarray) -> np.ndarray:

@@ -36,5 +36,7 @@ def test_a_live_actor_a_constant_actor_and_a_dead_encoder() -> None:
         model.policy.pi_features_extractor.linear.bias.fill_(-1.0)
     dead = actor_responsiveness(model, obs, actions, env.action_space)
     assert dead["actor_action_std"] == 0 and dead["actor_features_varying"] == 0
+    assert "actor_data_corr_0" in live and "actor_data_corr_0" not in dead  # a constant correlates with nothing
+    assert -1 <= live["actor_data_corr_0"] <= 1
     sac = CQLSAC("MlpPolicy", env, seed=0, device="cpu")
     assert actor_responsiveness(sac, obs, actions, env.action_space, cqlsac=True)["actor_features_varying"] == 1
