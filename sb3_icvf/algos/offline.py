@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_icvf.checkpoint import check_space_compatible
@@ -50,7 +51,7 @@ class DatasetReplayBuffer:
                  n_step: int = 1, gamma: float = 0.99, augmentation: ImageAugmentation | None = None) -> None:
         if isinstance(n_step, bool) or int(n_step) != n_step or n_step < 1:
             raise ValueError(f"n_step must be a positive integer, got {n_step!r}")
-        if augmentation is not None and not _is_image(dataset.observation_space):
+        if augmentation is not None and not is_image_space(dataset.observation_space, check_channels=False):
             raise ValueError(f"augmentation is for image observations (uint8, channel first); this dataset's "
                              f"observation space is {dataset.observation_space}")
         self.augmentation = augmentation
@@ -128,11 +129,6 @@ class DatasetReplayBuffer:
             rewards=to(np.asarray(batch["rewards"], dtype=np.float32).reshape(batch_size, 1)),
             discounts=discounts,
         )
-
-
-def _is_image(space: spaces.Space) -> bool:
-    """A channel-first uint8 image Box, as an offline dataset of frames presents its observations."""
-    return isinstance(space, spaces.Box) and space.dtype == np.uint8 and len(space.shape) == 3
 
 
 class OfflineAlgorithmMixin:
