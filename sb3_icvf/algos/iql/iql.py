@@ -35,6 +35,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
     :param temperature: inverse temperature beta of the advantage weights (3.0; mazes use 10).
     :param max_weight: clip of exp(beta * advantage).
     :param actor_lr_schedule: "constant" or "cosine" (cosine decay of the actor's lr over learn()).
+    :param train_critic: False trains the actor alone, skipping V's and Q's passes; only with temperature 0,
+        where the weights are 1 whatever the critic says, so it is behaviour cloning at about a third of the
+        cost (the actor learns exactly what it learns beside the critic).
     :param augmentation: image augmentation of every batch's observations and next observations, an
         :class:`~sb3_icvf.data.augment.ImageAugmentation` or its keys (e.g. ``{"pad": 4}``: DrQ's random shift);
         image observations only.
@@ -65,6 +68,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         temperature: float = 3.0,
         max_weight: float = 100.0,
         actor_lr_schedule: str = "constant",
+        train_critic: bool = True,
         augmentation: dict[str, Any] | ImageAugmentation | None = None,
         passive_dataset: Any = None,
         representation_alpha: float = 0.0,
@@ -81,6 +85,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             raise ValueError("temperature must be >= 0 and max_weight > 0")
         if actor_lr_schedule not in ("constant", "cosine"):
             raise ValueError(f"unknown actor_lr_schedule {actor_lr_schedule!r}; valid: 'constant', 'cosine'")
+        if not train_critic and temperature != 0:
+            raise ValueError(f"train_critic=False needs temperature 0 (the actor's weights would come from an "
+                             f"untrained critic), got temperature {temperature}")
         self.augmentation = as_augmentation(augmentation)
         super().__init__(
             policy,
@@ -103,6 +110,7 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         self.temperature = temperature
         self.max_weight = max_weight
         self.actor_lr_schedule = actor_lr_schedule
+        self.train_critic = train_critic
         self.representation_alpha = representation_alpha
         if _init_setup_model:
             self._setup_model()
@@ -116,6 +124,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
 
     def _setup_model(self) -> None:
         super()._setup_model()
+        if not self.train_critic and self.policy.share_features_extractor:
+            raise ValueError("train_critic=False with share_features_extractor=True: the shared encoder is trained "
+                             "only by V's and Q's losses, so the actor would clone on a random encoder")
         self._learn_start, self._learn_total = 0, 1
         self._q_params = list(self.policy.q_net.parameters())
         self._q_target_params = list(self.policy.q_net_target.parameters())
@@ -165,6 +176,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         else:
             self._update_learning_rate([self.policy.actor_optimizer])
         p = self.policy
+        if not self.train_critic:
+            self._train_actor_only(gradient_steps, batch_size)
+            return
         for _ in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
@@ -203,6 +217,21 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         self.logger.record("train/actor_action_std", float(self._actor_batch_std))
         if extra is not None:
             self.logger.record("train/representation_loss", float(extra.detach()))
+
+    def _train_actor_only(self, gradient_steps: int, batch_size: int) -> None:
+        """Behaviour cloning steps (``train_critic=False``): the actor's loss with unit weights, V and Q untouched."""
+        p = self.policy
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            zero = th.zeros(data.actions.shape[0], device=self.device)
+            pi_loss = self.actor_loss(data.observations, data.actions, zero)
+            p.actor_optimizer.zero_grad(set_to_none=True)
+            pi_loss.backward()
+            p.actor_optimizer.step()
+            self._n_updates += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", float(pi_loss.detach()))
+        self.logger.record("train/actor_action_std", float(self._actor_batch_std))
 
     def _excluded_save_params(self) -> list[str]:
         """The cached parameter lists are rebuilt by ``_setup_model``, and the last batch's logged statistic is

@@ -240,6 +240,7 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     kwargs = dict(dcfg.iql) if algo == "iql" else dict(dcfg.cqlsac)
     if spec.learner == "bc":
         kwargs["temperature"] = 0.0  # exp(0 * A) = 1: the actor's loss is plain behaviour cloning
+        kwargs["train_critic"] = False  # so V and Q, which it never reads, are not trained (a third of the cost)
     if pretrains(arm):
         ckpt = pretrain_path(cfg, arm, seed)
         # raw_state: [s, phi(s)] (State only, checked when the config loads)

@@ -625,6 +625,34 @@ def test_iql_shared_extractor_step_equals_three_passes(datasets):
             th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
 
 
+def test_iql_actor_only_behaviour_cloning_equals_the_full_step(datasets, tmp_path):
+    """``train_critic=False`` at temperature 0 leaves V and Q at their initial values, and the actor learns
+    exactly what it learns beside the critic (its weights are 1 either way)."""
+    full = quiet(make_model("iql", dataset=datasets["iql"], temperature=0.0))
+    bc = quiet(make_model("iql", dataset=datasets["iql"], temperature=0.0, train_critic=False))
+    critic_before = {n: q.detach().clone() for n, q in bc.policy.named_parameters() if not n.startswith("actor")}
+    full.learn(15)
+    bc.learn(15)
+    actor_names = [n for n, _ in bc.policy.named_parameters() if n.startswith("actor")]
+    assert actor_names
+    full_params, bc_params = dict(full.policy.named_parameters()), dict(bc.policy.named_parameters())
+    for name in actor_names:
+        th.testing.assert_close(bc_params[name], full_params[name], rtol=1e-5, atol=1e-7, msg=name)
+    for name, before in critic_before.items():
+        assert th.equal(bc_params[name], before), name  # V, Q and Q's target never move
+    assert any(not th.equal(full_params[n], b) for n, b in critic_before.items() if "target" not in n)
+    bc.save(tmp_path / "bc.zip")
+    assert IQL.load(tmp_path / "bc.zip", device="cpu").train_critic is False
+
+
+def test_iql_actor_only_needs_temperature_zero_and_its_own_encoder(datasets):
+    with pytest.raises(ValueError, match="train_critic=False needs temperature 0"):
+        make_model("iql", temperature=3.0, train_critic=False)
+    pk = {"features_extractor_class": LinearExtractor, "share_features_extractor": True}
+    with pytest.raises(ValueError, match="shared encoder is trained only by V's and Q's losses"):
+        make_model("iql", temperature=0.0, train_critic=False, policy_kwargs=pk)
+
+
 # ------------------------------------------------------------------------------------------------ CQL
 
 
