@@ -74,8 +74,14 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
         trained_unit_probe.main(["--config", str(conf), "--arms", "vip_cross"])
     with pytest.raises(SystemExit):
         trained_unit_probe.main(["--config", str(conf), "--against", "nope"])
-    with pytest.raises(ValueError, match="not one"):  # behaviour cloning has no advantage weights to read
-        es.trained_unit_probe(cfg, "bc_expert", 0)
+    # behaviour cloning trains no V or Q: its actor alone, against the data's and the expert's clean actions
+    bc = es.trained_unit_probe(cfg, "bc_expert", 0)
+    assert "v_return_r2" not in bc and "ess_fraction" not in bc and bc["expert_rows"] > 0
+    assert 0 <= bc["actor_features_varying"] <= 1 and bc["actor_action_std"] >= 0
+    assert all(-1 <= v <= 1 for k, v in bc.items() if k.startswith("actor_expert_corr_"))
+    assert all(-1 <= units["none-s0"][k] <= 1 for k in units["none-s0"] if k.startswith("actor_expert_corr_"))
+    with pytest.raises(ValueError, match="not an arm"):
+        es.trained_unit_probe(cfg, "nope", 0)
     # a reference arm without a kept model drops only the gap, not the unit
     from sb3_icvf.experiments.common import final_model_path
 
@@ -504,8 +510,8 @@ def test_cqlsac_smoke_runs_shares_one_encoder_and_resumes(tmp_path: Path, monkey
         assert np.isfinite(v["actor_q_gain"]) and v["actor_gap_data"] >= 0 and v["zero_gap_data"] > 0
         assert v["actor_action_std"] >= 0 and 0 <= v["actor_features_varying"] <= 1
     assert units["icvf_cross-s0"]["actor_gap"] > 0 and "actor_gap" not in units["none-s0"]
-    with pytest.raises(ValueError, match="not one"):  # behaviour cloning's IQL actor has no critic to read
-        es.trained_unit_probe(cfg, "bc_expert", 0)
+    bc = es.trained_unit_probe(cfg, "bc_expert", 0)  # behaviour cloning's IQL actor: the actor's links alone
+    assert "encoder_return_r2" not in bc and "v_return_r2" not in bc and "actor_features_varying" in bc
 
 
 @pytest.mark.parametrize(

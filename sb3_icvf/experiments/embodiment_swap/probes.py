@@ -167,8 +167,9 @@ def _finished_unit(cfg: SwapConfig, arm: str, seed: int) -> Any:
     """A finished IQL or CQLSAC unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
     from sb3_icvf.algos import CQLSAC, IQL
 
-    if arm not in ARMS or ARMS[arm].learner == "bc":
-        raise ValueError(f"trained_unit_probe reads an IQL or CQLSAC unit; {arm!r} is not one (arms: {sorted(ARMS)})")
+    if arm not in ARMS:
+        raise ValueError(f"trained_unit_probe reads an IQL, CQLSAC or behaviour-cloning unit; {arm!r} is not an arm "
+                         f"(arms: {sorted(ARMS)})")
     final = final_model_path(unit_partial(cfg, arm, seed))
     if not final.is_file():
         raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
@@ -200,7 +201,8 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     discounted returns (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return),
     and the advantage weights its actor trained with on ``rows`` of its own labelled data
     (`probes.advantage_weight_stats`). CQLSAC (`cqlsac_unit_links`): the encoder's fit, the critic's ranking of
-    the expert's actions and the actor's use of them. Both: whether the actor reacts to the frames at all
+    the expert's actions and the actor's use of them. Behaviour cloning (no V or Q): its actor alone. All: whether
+    the actor reacts to the frames at all, and how it follows the data's and the expert's actions
     (:func:`actor_responsiveness`). With ``against`` (another arm), ``actor_gap``: the mean
     |action difference| of the two arms' actors (same seed) on the held-out frames, left out where that arm has
     no kept model. It reads the units' kept models: the experiment must have run them."""
@@ -217,11 +219,17 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
         probe_actions = mixed.actions[keep[test]]  # (not get(): that would read the frames again)
         stats = cqlsac_unit_links(model, raw, returns, test, probe_actions, data.get(idx), expert, seed=seed)
         actor_mean = _cqlsac_actor
+    elif ARMS[arm].learner == "bc":  # behaviour cloning trains no V or Q: only its actor says anything
+        stats, actor_mean = {}, _iql_actor
     else:
         stats = _iql_unit_links(model, raw[test], returns[test], data.get(idx), expert)
         actor_mean = _iql_actor
+    held_expert = None  # the held-out rows the expert acted in (the mixed data's first source)
+    source_names = mixed.passive().source_names or ()
+    if mixed.passive().sources is not None and len(source_names) > 1:
+        held_expert = mixed.passive().sources[mixed.transition_rows[keep[test]]] == 0
     stats.update(actor_responsiveness(model, raw[test], mixed.actions[keep[test]], mixed.action_space,
-                                      cqlsac=unit_algo(cfg.downstream, arm) == "cqlsac"))
+                                      cqlsac=unit_algo(cfg.downstream, arm) == "cqlsac", expert=held_expert))
     if against is not None and against != arm:
         try:
             other = _finished_unit(cfg, against, seed)
@@ -235,11 +243,13 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
 
 
 def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, action_space: Any,
-                         cqlsac: bool = False) -> dict[str, float]:
+                         cqlsac: bool = False, expert: np.ndarray | None = None) -> dict[str, float]:
     """Does the actor act on what it sees? On the held-out frames ``obs``: ``actor_action_std``, the std of its
     deterministic action over frames (mean over action dimensions, in [-1, 1] units), beside
     ``data_action_std``, the data's on the same rows; ``actor_data_corr_<d>``, the correlation of action dimension
-    d with the data's (where both vary); and ``actor_features_varying``, the share of its
+    d with the data's (where both vary), and with ``expert`` (a mask of the rows the expert acted in, whose labels
+    carry no action noise) ``actor_expert_corr_<d>`` on those rows alone (``expert_rows``: how many); and
+    ``actor_features_varying``, the share of its
     encoder's features that vary over those frames (a ReLU encoder whose units all died reads every frame the
     same, and its actor plays one constant action, whatever it scores)."""
     policy = model.policy
@@ -259,6 +269,13 @@ def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, 
     for d in range(act.shape[1]):  # how closely each action dimension follows the data's (where both vary)
         if act[:, d].std() > 1e-8 and actor[:, d].std() > 1e-8:
             out[f"actor_data_corr_{d}"] = float(np.corrcoef(actor[:, d], act[:, d])[0, 1])
+    if expert is not None:
+        expert = np.asarray(expert, dtype=bool).reshape(len(obs))
+        out["expert_rows"] = float(expert.sum())
+        for d in range(act.shape[1]):  # the clean labels: is it the noise that hides a dimension's signal?
+            a, b = actor[expert, d], act[expert, d]
+            if len(a) > 2 and a.std() > 1e-8 and b.std() > 1e-8:
+                out[f"actor_expert_corr_{d}"] = float(np.corrcoef(a, b)[0, 1])
     return out
 
 

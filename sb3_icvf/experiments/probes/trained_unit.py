@@ -1,7 +1,8 @@
 """What did each finished unit of an embodiment-swap run learn? Per (arm, seed), for IQL: how its V tracks the
 Gripper data's held-out returns, and the advantage weights its actor trained with (share clipped, effective
 sample size); for CQLSAC: which link fails (the encoder's fit to the returns, the critic's ranking of the
-expert's actions, the actor's use of them); see ``embodiment_swap.trained_unit_probe``. Usage:
+expert's actions, the actor's use of them); for behaviour cloning its actor alone; for every unit how its actor
+follows the data's and the expert's actions; see ``embodiment_swap.trained_unit_probe``. Usage:
 ``sb3-icvf probe trained_unit --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
 [--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--json PATH] [--set KEY=VALUE]``."""
 
@@ -19,6 +20,10 @@ COLUMNS = ("v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "we
 #: a CQLSAC unit's columns (see ``embodiment_swap.cqlsac_unit_links``)
 CQLSAC_COLUMNS = ("encoder_return_r2", "q_return_r2", "data_over_random", "data_over_actor", "actor_q_gain",
                   "actor_gap_data", "zero_gap_data", "actor_action_std", "actor_features_varying", "actor_gap")
+#: every unit's actor (behaviour cloning's too): does it vary, and does it follow the data's and the expert's actions
+#: (speed and turn; the expert's rows carry no action noise)
+ACTOR_COLUMNS = ("actor_action_std", "data_action_std", "actor_features_varying", "actor_data_corr_0",
+                 "actor_data_corr_1", "actor_expert_corr_0", "actor_expert_corr_1")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +46,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
         cfg = load_experiment_config(es.SwapConfig, path, args.set)
     except ValueError as err:
         parser.error(str(err))
-    arms = args.arms or [a for a in cfg.arms if es.ARMS[a].learner != "bc"]
+    arms = args.arms or list(cfg.arms)
     unknown = sorted(set(arms) - set(es.ARMS))
     if unknown:
         parser.error(f"unknown arms {unknown}; valid: {sorted(es.ARMS)}")
@@ -62,7 +67,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
     if not values:
         parser.error("none of the requested units has a finished model; run the experiment first")
     print(f"{cfg.name}: trained units (held-out returns; labelled statistics on {args.rows} rows)")
-    for columns in (COLUMNS, CQLSAC_COLUMNS):  # one table per learner: IQL units have V, CQLSAC units do not
+    # one table per learner (IQL units have V, CQLSAC units do not), then every unit's actor
+    for columns in (COLUMNS, CQLSAC_COLUMNS, ACTOR_COLUMNS):
         units = {u: v for u, v in values.items() if columns[0] in v}
         if units:
             print("| unit | " + " | ".join(columns) + " |\n|---|" + "---|" * len(columns))
@@ -73,4 +79,4 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
     return values
 
 
-__all__ = ["COLUMNS", "CQLSAC_COLUMNS", "SUMMARY", "add_arguments", "run"]
+__all__ = ["ACTOR_COLUMNS", "COLUMNS", "CQLSAC_COLUMNS", "SUMMARY", "add_arguments", "run"]

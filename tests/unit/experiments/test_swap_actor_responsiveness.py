@@ -31,6 +31,14 @@ def test_a_live_actor_a_constant_actor_and_a_dead_encoder() -> None:
     live = actor_responsiveness(model, obs, actions, env.action_space)
     assert live["actor_action_std"] > 0 and live["actor_features_varying"] > 0.5
     assert abs(live["data_action_std"] - (actions / 2).std()) < 1e-9  # [-2, 2] read as [-1, 1]
+    assert "actor_expert_corr_0" not in live  # no expert mask given
+    # the expert's rows alone: labels equal to the actor's own actions there correlate exactly
+    expert = np.arange(64) < 20
+    own = model.policy.actor_mean(th.as_tensor(obs)).detach().numpy() * 2.0  # [-1, 1] back to Pendulum's [-2, 2]
+    labels = np.where(expert[:, None], own, actions)
+    clean = actor_responsiveness(model, obs, labels, env.action_space, expert=expert)
+    assert clean["expert_rows"] == 20 and abs(clean["actor_expert_corr_0"] - 1.0) < 1e-6
+    assert clean["actor_data_corr_0"] < clean["actor_expert_corr_0"]
     with th.no_grad():  # every actor unit dead: one action for every frame
         model.policy.pi_features_extractor.linear.weight.zero_()
         model.policy.pi_features_extractor.linear.bias.fill_(-1.0)
