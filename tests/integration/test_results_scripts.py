@@ -132,6 +132,44 @@ def test_constant_floor_scores_constant_actions_and_a_units_constant_twin(tmp_pa
     assert missing.returncode != 0 and "--unit x: no model at" in missing.stderr
 
 
+def test_closed_loop_follows_the_expert_on_its_states_and_on_the_units_own(tmp_path: Path) -> None:
+    """closed_loop.py: a unit's actions against the expert's on the expert's states and on its own rollouts (an
+    untrained IQL here: a correlation in [-1, 1] or None per dimension, a gap per dimension); a missing model is
+    named."""
+    from sb3_icvf.algos import IQL
+    from sb3_icvf.experiments import embodiment_swap as es
+
+    config = ROOT / "zoo_configs/experiments/embodiment_swap_smoke.yml"
+    cfg = es.SwapConfig.from_yaml(config)
+    unit = tmp_path / "unit.zip"
+    IQL("MlpPolicy", es.make_env(cfg.data), seed=0, device="cpu").save(unit)
+    script = ROOT / "docs/results/embodiment_swap_pixels_headroom/closed_loop.py"
+    run = subprocess.run([sys.executable, str(script), "--config", str(config), "--episodes", "1",
+                          "--unit", f"untrained={unit}", "--json", str(tmp_path / "loop.json")],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    out = json.loads((tmp_path / "loop.json").read_text())
+    assert out["episodes"] == 1 and 0 <= out["expert_score"] <= 1
+    unit_out = out["units"]["untrained"]
+    assert 0 <= unit_out["own_score"] <= 1 and unit_out["own_steps"] > 0
+    for part in ("expert_states", "own_states"):
+        dims = len(unit_out[part]["corr"])
+        assert dims == len(unit_out[part]["mean_abs_gap"]) == cfg_action_dims(cfg)
+        assert all(c is None or -1 <= c <= 1 for c in unit_out[part]["corr"])
+        assert all(g >= 0 for g in unit_out[part]["mean_abs_gap"])
+    missing = subprocess.run([sys.executable, str(script), "--config", str(config), "--unit",
+                              f"x={tmp_path / 'nope.zip'}", "--json", str(tmp_path / "f.json")],
+                             cwd=tmp_path, capture_output=True, text=True)
+    assert missing.returncode != 0 and "--unit x: no model at" in missing.stderr
+
+
+def cfg_action_dims(cfg: object) -> int:
+    """The swap's Gripper action size (speed, turn, fingers)."""
+    from sb3_icvf.experiments import embodiment_swap as es
+
+    return int(es.make_env(cfg.data).action_space.shape[0])
+
+
 def test_headroom_collect_rows_tests_the_oracle_against_the_frame_blind_floor(tmp_path: Path) -> None:
     """collect_rows.py: the scout table and summary from unit records; with --floor, each evaluated unit's
     constant twin in the table and whether the oracle clears the best frame-blind score."""
