@@ -1,5 +1,6 @@
-"""Observation encoders shared by every head of a value network: MLP (flatten), Nature CNN, IMPALA, and the
-Nature convolutions of the authors' JAX release's Atari encoder ("nature_release").
+"""Observation encoders shared by every head of a value network: MLP (flatten), Nature CNN, IMPALA, the
+Nature convolutions of the authors' JAX release's Atari encoder ("nature_release"), and keypoints by spatial
+softmax ("spatial_softmax"). :class:`EncoderFeaturesExtractor` hands any of them to an SB3 policy.
 
 Encoders take SB3-preprocessed observations (images already divided by 255) and return a flat
 feature vector; the MLP heads of the ICVF sit on top of them.
@@ -11,10 +12,10 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.preprocessing import is_image_space
-from stable_baselines3.common.torch_layers import NatureCNN
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureCNN
 from torch import nn
 
-ENCODERS = ("mlp", "nature", "impala", "nature_release")
+ENCODERS = ("mlp", "nature", "impala", "nature_release", "spatial_softmax")
 RELEASE_PADDINGS = ("valid", "same")
 
 #: (out_channels, kernel, stride) of the three Nature DQN convolutions (Mnih et al. 2015)
@@ -116,6 +117,56 @@ class NatureReleaseEncoder(nn.Module):
         return self.flatten(self.convs(x))
 
 
+class SpatialSoftmaxEncoder(nn.Module):
+    """Keypoints: three convolutions (5x5 stride 2, 3x3 stride 2, 3x3 stride 1; ReLU), a 1x1 convolution to
+    ``keypoints`` maps, and each map's softmax-weighted mean position, (x, y) in [-1, 1] (Levine et al. 2016,
+    robomimic's image encoder head). The features are coordinates, so they move smoothly with what each map
+    tracks, wherever in the frame it is: the inductive bias for policies that must read positions and headings.
+
+    :param in_channels: channels of the observations.
+    :param channels: output channels of the three convolutions.
+    :param keypoints: keypoint maps K (2K features).
+    """
+
+    def __init__(self, in_channels: int, channels: tuple[int, int, int] = (16, 32, 32), keypoints: int = 16) -> None:
+        super().__init__()
+        if len(channels) != 3 or int(keypoints) <= 0:
+            raise ValueError(f"spatial_softmax takes three conv channels and keypoints > 0, got {channels}, {keypoints}")
+        c1, c2, c3 = (int(c) for c in channels)
+        self.convs = nn.Sequential(
+            nn.Conv2d(in_channels, c1, 5, stride=2, padding=2), nn.ReLU(),
+            nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, stride=1, padding=1), nn.ReLU(),
+            nn.Conv2d(c3, int(keypoints), 1),
+        )
+        #: log of the softmax's inverse temperature, learned (robomimic's ``learnable_temperature``)
+        self.log_beta = nn.Parameter(th.zeros(()))
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        maps = self.convs(x)
+        b, k, h, w = maps.shape
+        weights = th.softmax(maps.reshape(b, k, h * w) * self.log_beta.exp(), dim=-1).reshape(b, k, h, w)
+        ys = th.linspace(-1.0, 1.0, h, device=x.device, dtype=maps.dtype)
+        xs = th.linspace(-1.0, 1.0, w, device=x.device, dtype=maps.dtype)
+        ex = (weights.sum(2) * xs).sum(-1)  # (B, K): the expected column of each map
+        ey = (weights.sum(3) * ys).sum(-1)
+        return th.cat([ex, ey], dim=1)
+
+
+class EncoderFeaturesExtractor(BaseFeaturesExtractor):
+    """An SB3 features extractor made of one of :data:`ENCODERS` (``encoder``, with ``encoder_kwargs``), untrained,
+    e.g. ``policy_kwargs={"features_extractor_class": EncoderFeaturesExtractor, "features_extractor_kwargs":
+    {"encoder": "spatial_softmax"}}``: the architecture a pretrained phi of that encoder has, from scratch."""
+
+    def __init__(self, observation_space: gym.spaces.Box, encoder: str = "nature", **encoder_kwargs) -> None:
+        module, dim = build_encoder(encoder, observation_space, **encoder_kwargs)
+        super().__init__(observation_space, dim)
+        self.encoder = module
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return self.encoder(observations)
+
+
 def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tuple[nn.Module, int]:
     """Build encoder ``name`` for ``observation_space``; returns the module and its output size."""
     if name not in ENCODERS:
@@ -132,6 +183,8 @@ def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tup
         module: nn.Module = NatureCNN(observation_space, **kwargs)
     elif name == "nature_release":
         module = NatureReleaseEncoder(observation_space.shape, **kwargs)
+    elif name == "spatial_softmax":
+        module = SpatialSoftmaxEncoder(observation_space.shape[0], **kwargs)
     else:
         module = ImpalaEncoder(observation_space.shape[0], **kwargs)
     # channels-last weights make the convolutions run in NHWC, about twice as fast on CPU
@@ -143,9 +196,11 @@ def build_encoder(name: str, observation_space: gym.spaces.Box, **kwargs) -> tup
 
 __all__ = [
     "ENCODERS",
+    "EncoderFeaturesExtractor",
     "RELEASE_PADDINGS",
     "ImpalaEncoder",
     "NatureReleaseEncoder",
+    "SpatialSoftmaxEncoder",
     "build_encoder",
     "lecun_normal_",
 ]

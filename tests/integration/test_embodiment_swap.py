@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -595,6 +596,66 @@ def test_the_algo_option_keeps_iql_keys(tmp_path: Path) -> None:
     no_vf = es.SwapConfig.from_dict({**values, "arms": ["none"], "downstream": {
         **values["downstream"], "algo": "cqlsac", "net_arch": {"pi": [64, 64], "qf": [64, 64]}}})
     assert es.unit_key(no_vf, "none", 0) == es.unit_key(cql, "none", 0)
+
+
+def _pixels_values(tmp_path: Path, **downstream: Any) -> dict:
+    """The smoke config on 36-pixel frames with tiny heads (plus ``downstream`` keys)."""
+    values = yaml.safe_load(SMOKE.read_text())
+    values.update(arms=["none", "bc_expert"], cache_dir=str(tmp_path / "cache"))
+    values["data"].update(obs="Pixels", render_size=36)
+    values["downstream"].update({"net_arch": {"pi": [8], "qf": [8], "vf": [8]}, "arm_settings": {}, **downstream})
+    return values
+
+
+def test_downstream_encoder_builds_every_network_of_the_arms_without_phi(tmp_path: Path) -> None:
+    """``downstream.encoder`` gives V, Q and the actor (IQL), the actor and the critic (CQLSAC), and behaviour
+    cloning's actor each an untrained encoder of that kind; unset, the keys are as before it existed."""
+    from sb3_icvf.nets.encoders import EncoderFeaturesExtractor, SpatialSoftmaxEncoder
+
+    kp = {"encoder": "spatial_softmax", "encoder_kwargs": {"keypoints": 4}}
+    cfg = es.SwapConfig.from_dict(_pixels_values(tmp_path, placement="v_only", **kp))
+    plain = es.SwapConfig.from_dict(_pixels_values(tmp_path, placement="v_only"))
+    env = es.make_env(cfg.data)
+    for arm in ("none", "bc_expert"):
+        algo_cls, policy, kwargs, _ = es.unit_learner(cfg, arm, 0)
+        p = algo_cls(policy, env, seed=0, device="cpu", **kwargs).policy
+        for ext in (p.vf_features_extractor, p.qf_features_extractor, p.pi_features_extractor):
+            assert isinstance(ext, EncoderFeaturesExtractor) and isinstance(ext.encoder, SpatialSoftmaxEncoder)
+            assert ext.features_dim == 8  # (x, y) of 4 keypoints
+        assert len({id(e) for e in (p.vf_features_extractor, p.qf_features_extractor, p.pi_features_extractor)}) == 3
+        assert es.unit_key(cfg, arm, 0) != es.unit_key(plain, arm, 0)
+        assert "features_extractor_class" not in es.unit_learner(plain, arm, 0)[2]["policy_kwargs"]
+    shared = es.SwapConfig.from_dict(_pixels_values(tmp_path, placement="shared", **kp))
+    algo_cls, policy, kwargs, _ = es.unit_learner(shared, "none", 0)  # placement shared: one such encoder
+    p = algo_cls(policy, env, seed=0, device="cpu", **kwargs).policy
+    assert p.vf_features_extractor is p.pi_features_extractor and isinstance(p.vf_features_extractor.encoder,
+                                                                             SpatialSoftmaxEncoder)
+    sac = es.SwapConfig.from_dict(_pixels_values(tmp_path, algo="cqlsac", placement="each", **kp))
+    algo_cls, policy, kwargs, _ = es.unit_learner(sac, "none", 0)
+    p = algo_cls(policy, env, seed=0, device="cpu", **kwargs).policy
+    assert isinstance(p.actor.features_extractor.encoder, SpatialSoftmaxEncoder)
+    assert isinstance(p.critic.features_extractor.encoder, SpatialSoftmaxEncoder)
+    assert p.actor.features_extractor is not p.critic.features_extractor
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("downstream", "more", "message"),
+    [
+        ({"encoder": "resnet"}, {}, "unknown downstream.encoder 'resnet'"),
+        ({"encoder_kwargs": {"keypoints": 4}}, {}, "encoder_kwargs must be a mapping and needs downstream.encoder"),
+        ({"encoder": "spatial_softmax", "encoder_kwargs": {"keypoint": 4}}, {}, "unexpected keyword"),
+        ({"encoder": "nature"}, {"arms": ["none", "icvf_cross"], "pretrain": {"preset": "image"}},
+         "downstream.encoder 'nature' .*differs from the pre-training encoder 'impala'"),
+        ({"encoder": "impala"}, {"data": {"obs": "State"}}, "downstream.encoder 'impala' is for Pixels frames"),
+    ],
+)
+def test_bad_downstream_encoder_is_an_error_at_load(tmp_path: Path, downstream: dict, more: dict, message: str) -> None:
+    values = _pixels_values(tmp_path, **downstream)
+    for key, value in more.items():
+        values[key] = {**values[key], **value} if isinstance(value, dict) else value
+    with pytest.raises(ValueError, match=message):
+        es.SwapConfig.from_dict(values)
 
 
 def test_shared_placement_lays_out_every_iql_arm_alike() -> None:

@@ -86,6 +86,11 @@ class DownstreamConfig:
     #: the offline learner of the iql and rlv arms: "iql" or "cqlsac" (the bc arms are IQL's actor either way)
     algo: str = "iql"
     cqlsac: dict = field(default_factory=dict)  # CQLSAC keyword arguments (cql_alpha, ...) with algo cqlsac
+    #: the encoder of the arms without a representation (every network's own, untrained), one of
+    #: ``sb3_icvf.nets.ENCODERS`` with ``encoder_kwargs``; None: SB3's NatureCNN. Arms with phi use phi's encoder,
+    #: so with such arms it must be their pre-training's encoder (checked at load)
+    encoder: str | None = None
+    encoder_kwargs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         choice(self.mode, MODES, "mode")
@@ -104,6 +109,13 @@ class DownstreamConfig:
             raise ValueError("downstream.iql and downstream.cqlsac must be mappings of keyword arguments")
         if self.algo == "cqlsac" or self.cqlsac:  # (with algo iql the section is unused, and out of the keys)
             _check_cqlsac(self)
+        if self.encoder is not None:
+            from sb3_icvf.nets import ENCODERS
+
+            choice(self.encoder, ENCODERS, "downstream.encoder")
+        if not isinstance(self.encoder_kwargs, dict) or (self.encoder_kwargs and self.encoder is None):
+            raise ValueError(f"downstream.encoder_kwargs must be a mapping and needs downstream.encoder, got "
+                             f"{self.encoder_kwargs!r} with encoder {self.encoder!r}")
         if self.iql:  # IQL trains the iql arms and every bc arm, whatever algo is
             from sb3_icvf.algos import IQL
 
@@ -167,8 +179,27 @@ class SwapConfig(Sections):
         if augmented and self.data.obs != "Pixels":  # the learners augment frames only
             raise ValueError(f"{' and '.join(augmented)} set augmentation, which is for Pixels frames; "
                              f"data.obs is {self.data.obs!r}")
+        if self.downstream.encoder is not None and self.data.obs != "Pixels":
+            raise ValueError(f"downstream.encoder {self.downstream.encoder!r} is for Pixels frames; data.obs is "
+                             f"{self.data.obs!r}")
         if self.data.obs == "Pixels":
             self._check_frame_size()
+            self._check_downstream_encoder()
+
+    def _check_downstream_encoder(self) -> None:
+        """With ``downstream.encoder`` set, the arms with phi must pre-train that encoder (with its keywords), so
+        every arm's networks have one architecture and only the initialisation differs."""
+        from sb3_icvf.baselines import method_class
+
+        dcfg = self.downstream
+        if dcfg.encoder is None:
+            return
+        for method in sorted({ARMS[a].method for a in self.arms if pretrains(a)}):
+            conf = method_class(method).resolve_config(self.pretrain.method_settings(method), preset=self.pretrain.preset)
+            if (conf.encoder, dict(conf.encoder_kwargs)) != (dcfg.encoder, dict(dcfg.encoder_kwargs)):
+                raise ValueError(f"downstream.encoder {dcfg.encoder!r} ({dcfg.encoder_kwargs}) differs from the "
+                                 f"pre-training encoder {conf.encoder!r} ({conf.encoder_kwargs}) of method {method!r}: "
+                                 "the arms without phi would not have phi's architecture")
 
     def _check_frame_size(self) -> None:
         """Each encoder the arms use (each pre-training method's, and the downstream Nature CNN of the arms
@@ -189,13 +220,17 @@ class SwapConfig(Sections):
             encoders[f"pre-training encoder {conf.encoder!r} of method {method!r}"] = (
                 lambda c=conf: build_encoder(c.encoder, space, **c.encoder_kwargs))
         scratch = sorted(a for a in self.arms if not pretrains(a))
-        if scratch:
+        dcfg = self.downstream
+        if scratch and dcfg.encoder is None:
             encoders[f"the downstream Nature CNN of arms {scratch}"] = lambda: NatureCNN(space)
+        elif scratch:
+            encoders[f"the downstream encoder {dcfg.encoder!r} of arms {scratch}"] = (
+                lambda: build_encoder(dcfg.encoder, space, **dcfg.encoder_kwargs))
         for what, build in encoders.items():
             with th.random.fork_rng(devices=[]):
                 try:
                     build()
-                except (RuntimeError, ValueError) as err:
+                except (RuntimeError, ValueError, TypeError) as err:
                     raise ValueError(f"data.render_size {size}: {what} does not fit {size}x{size} frames ({err}); "
                                      "use larger frames or another encoder") from None
 

@@ -236,6 +236,14 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     if (algo == "cqlsac" and setting["placement"] == "shared") or shares_untrained_encoder(cfg, arm):
         # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
         policy_kwargs["share_features_extractor"] = True
+    if dcfg.encoder is not None and not pretrains(arm):  # every network's own encoder of that kind, untrained
+        from sb3_icvf.nets.encoders import EncoderFeaturesExtractor
+
+        encoder = {"encoder": dcfg.encoder, **dcfg.encoder_kwargs}
+        policy_kwargs.update(features_extractor_class=EncoderFeaturesExtractor, features_extractor_kwargs=encoder)
+        if algo == "iql":  # Q's and the actor's too (V's is the one above)
+            policy_kwargs.update(default_features_extractor_class=EncoderFeaturesExtractor,
+                                 default_features_extractor_kwargs=dict(encoder))
     extra: dict[str, Any] = {}
     kwargs = dict(dcfg.iql) if algo == "iql" else dict(dcfg.cqlsac)
     if spec.learner == "bc":
