@@ -157,7 +157,7 @@ def test_closed_loop_follows_the_expert_on_its_states_and_on_the_units_own(tmp_p
         assert dims == len(unit_out[part]["mean_abs_gap"]) == cfg_action_dims(cfg)
         assert all(c is None or -1 <= c <= 1 for c in unit_out[part]["corr"])
         assert all(g >= 0 for g in unit_out[part]["mean_abs_gap"])
-    missing = subprocess.run([sys.executable, str(script), "--config", str(config), "--unit",
+    missing = subprocess.run([sys.executable, str(script), "--config", "embodiment_swap_smoke", "--unit",  # a name
                               f"x={tmp_path / 'nope.zip'}", "--json", str(tmp_path / "f.json")],
                              cwd=tmp_path, capture_output=True, text=True)
     assert missing.returncode != 0 and "--unit x: no model at" in missing.stderr

@@ -24,6 +24,7 @@ from sb3_icvf.collect.sweep import make_policy
 from sb3_icvf.data.io import write_json
 from sb3_icvf.experiments import embodiment_swap as es
 from sb3_icvf.experiments.framework.config import load_config
+from sb3_icvf.experiments.probes import config_path
 
 
 def rollouts(env: Any, cfg: Any, episodes: int,
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes <= 0:
         parser.error(f"--episodes must be positive, got {args.episodes}")
     th.set_num_threads(1)
-    cfg = load_config(es.SwapConfig, args.config, args.overrides)
+    cfg = load_config(es.SwapConfig, config_path(args.config, parser), args.overrides)  # a path or a config name
     units = {}
     for item in args.unit:
         label, _, path = item.partition("=")

@@ -22,6 +22,7 @@ import torch as th
 from sb3_icvf.data.io import write_json
 from sb3_icvf.experiments import embodiment_swap as es
 from sb3_icvf.experiments.framework.config import load_config
+from sb3_icvf.experiments.probes import config_path
 
 
 class Constant:
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", required=True)
     args = parser.parse_args(argv)
     th.set_num_threads(1)
-    cfg = load_config(es.SwapConfig, args.config, args.overrides)
+    cfg = load_config(es.SwapConfig, config_path(args.config, parser), args.overrides)  # a path or a config name
     rows: list[dict[str, Any]] = []
 
     def record(label: str, score: tuple[float, float], **extra: Any) -> None:
