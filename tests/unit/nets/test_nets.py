@@ -20,6 +20,9 @@ from sb3_icvf.nets import (
 from sb3_icvf.nets.ensemble import EnsembleLinear, EnsembleMLP
 
 ATOL = 1e-5
+#: gradients sum many float32 terms in another order per path (batched einsum against per-member matmuls): their
+#: rounding differs by CPU, up to about 2e-5 on some, so their check is looser than the forward's
+GRAD_ATOL = 1e-4
 
 
 def _member_mlp(mlp: EnsembleMLP, x: th.Tensor, k: int) -> th.Tensor:
@@ -110,7 +113,7 @@ def test_layer_norm_mlp_matches_members(dims: tuple[int, ...], final_activation:
     mlp.zero_grad()
     sum(_member_mlp(mlp, x, k).square().sum() for k in range(e)).backward()
     for g_batched, p in zip(batched, mlp.parameters(), strict=True):
-        th.testing.assert_close(g_batched, p.grad, atol=ATOL, rtol=1e-5)
+        th.testing.assert_close(g_batched, p.grad, atol=GRAD_ATOL, rtol=1e-5)
 
 
 def test_layer_norm_fixes_each_frames_scale() -> None:
@@ -150,7 +153,7 @@ def test_ensemble_mlp_gradients_match_members() -> None:
     mlp.zero_grad()
     sum(_member_mlp(mlp, x, k).square().sum() for k in range(2)).backward()
     for g_batched, p in zip(batched, mlp.parameters(), strict=True):
-        th.testing.assert_close(g_batched, p.grad, atol=ATOL, rtol=1e-5)
+        th.testing.assert_close(g_batched, p.grad, atol=GRAD_ATOL, rtol=1e-5)
 
 
 def test_xavier_bound_and_zero_biases() -> None:
