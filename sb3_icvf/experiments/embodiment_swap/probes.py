@@ -164,7 +164,8 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
 
 
 def _finished_unit(cfg: SwapConfig, arm: str, seed: int) -> Any:
-    """A finished IQL or CQLSAC unit's kept model (``*.final.zip`` in the cache), loaded for inspection."""
+    """A finished IQL, CQLSAC or behaviour-cloning (IQL) unit's kept model (``*.final.zip`` in the cache), loaded for
+    inspection."""
     from sb3_icvf.algos import CQLSAC, IQL
 
     if arm not in ARMS:
