@@ -644,7 +644,8 @@ def test_downstream_encoder_builds_every_network_of_the_arms_without_phi(tmp_pat
     [
         ({"encoder": "resnet"}, {}, "unknown downstream.encoder 'resnet'"),
         ({"encoder_kwargs": {"keypoints": 4}}, {}, "encoder_kwargs must be a mapping and needs downstream.encoder"),
-        ({"encoder": "spatial_softmax", "encoder_kwargs": {"keypoint": 4}}, {}, "unexpected keyword"),
+        ({"encoder": "spatial_softmax", "encoder_kwargs": {"keypoint": 4}}, {}, "bad encoder keywords.*unexpected keyword"),
+        ({"encoder": "spatial_softmax", "encoder_kwargs": {"keypoints": 0}}, {}, "keypoints > 0"),
         ({"encoder": "nature"}, {"arms": ["none", "icvf_cross"], "pretrain": {"preset": "image"}},
          "downstream.encoder 'nature' .*differs from the pre-training encoder 'impala'"),
         ({"encoder": "impala"}, {"data": {"obs": "State"}}, "downstream.encoder 'impala' is for Pixels frames"),

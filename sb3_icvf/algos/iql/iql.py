@@ -88,6 +88,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         if not train_critic and temperature != 0:
             raise ValueError(f"train_critic=False needs temperature 0 (the actor's weights would come from an "
                              f"untrained critic), got temperature {temperature}")
+        if not train_critic and representation_alpha > 0:
+            raise ValueError("train_critic=False with representation_alpha > 0: the regulariser is added to V's "
+                             "loss, which is not trained")
         self.augmentation = as_augmentation(augmentation)
         super().__init__(
             policy,

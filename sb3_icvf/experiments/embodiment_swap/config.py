@@ -230,7 +230,9 @@ class SwapConfig(Sections):
             with th.random.fork_rng(devices=[]):
                 try:
                     build()
-                except (RuntimeError, ValueError, TypeError) as err:
+                except TypeError as err:  # keywords the encoder does not take
+                    raise ValueError(f"{what}: bad encoder keywords ({err})") from None
+                except (RuntimeError, ValueError) as err:
                     raise ValueError(f"data.render_size {size}: {what} does not fit {size}x{size} frames ({err}); "
                                      "use larger frames or another encoder") from None
 

@@ -212,10 +212,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     returns = discounted_returns(mixed, model.gamma)[keep]
     data = labelled_data(cfg, arm, seed, mixed=mixed)
     idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(rows, len(data)), replace=False))
-    frames = data.passive()  # load_embodiment puts the expert's data first: does the learner prefer it?
-    expert = None
-    if frames.sources is not None and len(frames.source_names or ()) > 1:
-        expert = frames.sources[data.transition_rows[idx]] == 0
+    expert = _expert_transitions(data, idx)  # does the learner prefer the expert's rows?
     if unit_algo(cfg.downstream, arm) == "cqlsac":
         probe_actions = mixed.actions[keep[test]]  # (not get(): that would read the frames again)
         stats = cqlsac_unit_links(model, raw, returns, test, probe_actions, data.get(idx), expert, seed=seed)
@@ -225,10 +222,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     else:
         stats = _iql_unit_links(model, raw[test], returns[test], data.get(idx), expert)
         actor_mean = _iql_actor
-    held_expert = None  # the held-out rows the expert acted in (the mixed data's first source)
-    source_names = mixed.passive().source_names or ()
-    if mixed.passive().sources is not None and len(source_names) > 1:
-        held_expert = mixed.passive().sources[mixed.transition_rows[keep[test]]] == 0
+    held_expert = _expert_transitions(mixed, keep[test])  # the held-out rows the expert acted in
     stats.update(actor_responsiveness(model, raw[test], mixed.actions[keep[test]], mixed.action_space,
                                       cqlsac=unit_algo(cfg.downstream, arm) == "cqlsac", expert=held_expert))
     if against is not None and against != arm:
@@ -241,6 +235,15 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
             gap = actor_mean(model, raw[test]) - other_mean(other, raw[test])
             stats["actor_gap"] = float(np.abs(gap).mean())
     return stats
+
+
+def _expert_transitions(data: Any, transitions: np.ndarray) -> np.ndarray | None:
+    """Which of ``transitions`` the expert acted in (load_embodiment puts its data first: source 0); None when the
+    data has one source."""
+    frames = data.passive()
+    if frames.sources is None or len(frames.source_names or ()) < 2:
+        return None
+    return frames.sources[data.transition_rows[transitions]] == 0
 
 
 def actor_responsiveness(model: Any, obs: np.ndarray, data_actions: np.ndarray, action_space: Any,

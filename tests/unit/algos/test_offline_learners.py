@@ -651,6 +651,8 @@ def test_iql_actor_only_needs_temperature_zero_and_its_own_encoder(datasets):
     pk = {"features_extractor_class": LinearExtractor, "share_features_extractor": True}
     with pytest.raises(ValueError, match="shared encoder is trained only by V's and Q's losses"):
         make_model("iql", temperature=0.0, train_critic=False, policy_kwargs=pk)
+    with pytest.raises(ValueError, match="regulariser is added to V's loss, which is not trained"):
+        make_model("iql", temperature=0.0, train_critic=False, representation_alpha=1.0)
 
 
 # ------------------------------------------------------------------------------------------------ CQL
