@@ -45,7 +45,8 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
     :param representation_alpha: weight of the ICVF loss added to V's loss each step (0 = off;
         the paper used 100 for Antmaze, 10 for XMagical).
     :param policy_kwargs: e.g. ``features_extractor_class=PretrainedFeaturesExtractor``,
-        ``actor="gaussian"``, ``share_features_extractor=True``.
+        ``actor="gaussian"``, ``share_features_extractor=True`` (or ``share_critic_features_extractor=True``: V and Q
+        share one encoder, the actor has its own).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -189,13 +190,14 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
             with th.no_grad():
                 target_q = p.q_values(q_features, data.actions, target=True).min(0).values
                 next_v = p.value(data.next_observations)
-            # one shared encoder: its features on the batch serve V, Q and (detached) the actor, one pass not three
-            shared = q_features if p.share_features_extractor else None
-            v = p.value(data.observations) if shared is None else p.value_from_features(shared)
+            # a shared encoder: its features on the batch serve V and Q (and, detached, the actor when all three
+            # share it), one pass instead of two or three
+            v = p.value_from_features(q_features) if p.shares_critic_features else p.value(data.observations)
             q = p.q_values(q_features, data.actions)
             v_loss = self.value_loss(v, target_q)
             q_loss = self.critic_loss(q, rewards, dones, next_v)
             advantage = (target_q - v.detach()).detach()
+            shared = q_features if p.share_features_extractor else None
             pi_loss = self.actor_loss(data.observations, data.actions, advantage, features=shared)
             extra = self.extra_critic_loss()
             # one backward for all three losses: the actor's parameters are disjoint from V's and Q's

@@ -5,7 +5,9 @@ V(s) only, as in the ICVF paper; Q and the actor get the default extractor of th
 (``default_features_extractor_class`` with ``default_features_extractor_kwargs``: pass the pretrained
 extractor's class and keywords there too, and each of the three starts from its own copy of phi). With
 ``share_features_extractor=True`` one extractor serves all three, and the actor reads its
-features detached, so the actor's loss never moves the encoder.
+features detached, so the actor's loss never moves the encoder. With ``share_critic_features_extractor=True``
+V and Q share one extractor (trained by both losses) and the actor keeps its own: the advantage Q - V is then
+a difference of two heads on the same features, so an error both make in the state's value cancels in it.
 
 Paired arms: every network component (each extractor, V, Q, the actor) is initialised on torch's RNG
 forked and seeded from one seed drawn at the start of ``_build`` and the component's name
@@ -83,6 +85,7 @@ class IQLPolicy(BasePolicy):
     :param default_features_extractor_class: the extractor of Q and of the actor when not shared.
     :param default_features_extractor_kwargs: its keywords (e.g. a pretrained extractor's, for a copy each).
     :param share_features_extractor: one extractor for V, Q and the actor (actor reads it detached).
+    :param share_critic_features_extractor: one extractor for V and Q (V's), the actor its own of the default class.
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class IQLPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         share_features_extractor: bool = False,
+        share_critic_features_extractor: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -127,7 +131,11 @@ class IQLPolicy(BasePolicy):
         self.net_arch = arch
         self.activation_fn = activation_fn
         self.actor_type = actor
+        if share_features_extractor and share_critic_features_extractor:
+            raise ValueError("share_features_extractor=True already gives V and Q one extractor (the actor's too); "
+                             "set share_critic_features_extractor=True alone to give the actor its own")
         self.share_features_extractor = share_features_extractor
+        self.share_critic_features_extractor = share_critic_features_extractor
         self.default_features_extractor_class = default_features_extractor_class
         self.default_features_extractor_kwargs = dict(default_features_extractor_kwargs or {})
         self._build(lr_schedule)
@@ -145,8 +153,11 @@ class IQLPolicy(BasePolicy):
             self.qf_features_extractor = self.vf_features_extractor
             self.pi_features_extractor = self.vf_features_extractor
         else:
-            with rng("qf_features_extractor"):
-                self.qf_features_extractor = self._own_extractor()
+            if self.share_critic_features_extractor:
+                self.qf_features_extractor = self.vf_features_extractor
+            else:
+                with rng("qf_features_extractor"):
+                    self.qf_features_extractor = self._own_extractor()
             with rng("pi_features_extractor"):
                 self.pi_features_extractor = self._own_extractor()
         vf_dim = self.vf_features_extractor.features_dim
@@ -167,7 +178,7 @@ class IQLPolicy(BasePolicy):
 
         # Q, V and their extractors learn together (one backward); the actor has its own optimizer
         critic_modules = [self.value_net, self.q_net, self.vf_features_extractor]
-        if not self.share_features_extractor:
+        if not self.shares_critic_features:
             critic_modules.append(self.qf_features_extractor)
         critic_params = [p for m in critic_modules for p in m.parameters()]
         actor_params = list(self.actor_net.parameters())
@@ -187,8 +198,14 @@ class IQLPolicy(BasePolicy):
             default_features_extractor_class=self.default_features_extractor_class,
             default_features_extractor_kwargs=self.default_features_extractor_kwargs,
             share_features_extractor=self.share_features_extractor,
+            share_critic_features_extractor=self.share_critic_features_extractor,
         )
         return data
+
+    @property
+    def shares_critic_features(self) -> bool:
+        """Whether V and Q read one extractor (either sharing option), so one pass on a batch serves both."""
+        return self.share_features_extractor or self.share_critic_features_extractor
 
     # ------------------------------------------------------------------ the three heads
     def value(self, obs: PyTorchObs) -> th.Tensor:

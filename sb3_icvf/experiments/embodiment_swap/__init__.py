@@ -25,6 +25,8 @@ CQLSAC has no V for ``v_only``). ``placement: each`` gives every network its own
 in the representation arms, each trained by its own network's loss: the actor's copy by the actor's loss. Under it the ``rlv`` arms train CQLSAC on the
 labelled plus relabelled data; the ``bc`` arms stay IQL's actor at temperature 0 (behaviour cloning does not
 depend on the RL learner), so they are the same reference under either algo and keep their keys.
+``placement: critic`` (IQL) gives V and Q one encoder, phi's in the representation arms, and the actor its own
+(a copy of phi there), so the advantage Q - V compares two heads on the same features.
 
 The package reads top to bottom: :mod:`.arms`, :mod:`.config`, :mod:`.stages`, :mod:`.probes`, :mod:`.report`.
 """

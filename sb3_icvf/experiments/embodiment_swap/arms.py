@@ -14,12 +14,14 @@ TARGET = "Gripper"
 EMBODIMENTS = ("Gripper", "Shortstick", "Mediumstick", "Longstick")
 MODES = ("frozen", "finetuned", "regularised")
 #: where phi goes: "v_only" (V's encoder), "shared" (one encoder for the whole learner, the actor reading it
-#: detached), "each" (every network's own encoder starts from phi and is trained by that network's loss)
-PLACEMENTS = ("v_only", "shared", "each")
+#: detached), "each" (every network's own encoder starts from phi and is trained by that network's loss),
+#: "critic" (IQL's V and Q share one encoder, phi's, trained by both losses; the actor has its own, a copy of phi)
+PLACEMENTS = ("v_only", "shared", "each", "critic")
 #: what ``downstream.arm_settings`` may set per arm; ``raw_state: true`` gives the heads [s, phi(s)] (State only)
 ARM_SETTING_KEYS = ("mode", "placement", "alpha", "steps", "raw_state")
 LEARNERS = ("iql", "bc", "rlv")
 #: the offline learners ``downstream.algo`` names, each with the placements of phi it supports (CQLSAC has no V)
+#: (CQLSAC's critic already has one encoder for both Q heads, so its "each" is IQL's "critic")
 ALGOS: dict[str, tuple[str, ...]] = {"iql": PLACEMENTS, "cqlsac": ("shared", "each")}
 #: learner keywords the experiment sets itself, so ``downstream.cqlsac`` and ``downstream.iql`` may not (the
 #: framework's list; the name predates it)

@@ -76,7 +76,9 @@ class DownstreamConfig:
     #: "each": every network (IQL's V, Q and actor, CQLSAC's critic and actor) has its own encoder, a copy of phi
     #: in the representation arms, trained by that network's own loss, so phi reaches the actor and the actor's
     #: loss shapes its copy (the regulariser acts on V's copy, CQLSAC's critic's). Arms without phi get random
-    #: encoders, so for IQL they are v_only's units
+    #: encoders, so for IQL they are v_only's units; "critic" (IQL): V and Q share one encoder (phi's when
+    #: pre-trained; an untrained one otherwise), so Q - V compares two heads on the same features, and the actor
+    #: has its own (a copy of phi in the representation arms), trained by its loss
     placement: str = "shared"
     alpha: float = 10.0
     net_arch: Any = field(default_factory=lambda: [256, 256])  # a list, or a dict with keys pi, qf, vf
@@ -126,7 +128,7 @@ def _check_placement(algo: str, placement: str, what: str) -> None:
     """A ValueError when ``algo`` has no such placement of phi, naming the ones it has."""
     if placement not in ALGOS[algo]:
         raise ValueError(f"{what} is {placement!r}, which downstream.algo {algo!r} does not support (CQLSAC has no "
-                         f"V to hold phi alone); valid placements for {algo}: {', '.join(ALGOS[algo])}")
+                         f"V to hold phi alone, and its critic's one encoder makes 'each' IQL's 'critic'); valid placements for {algo}: {', '.join(ALGOS[algo])}")
 
 
 def _check_learner_section(section: str, algo_cls: type, kwargs: dict[str, Any]) -> None:

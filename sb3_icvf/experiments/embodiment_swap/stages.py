@@ -236,6 +236,9 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     if (algo == "cqlsac" and setting["placement"] == "shared") or shares_untrained_encoder(cfg, arm):
         # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
         policy_kwargs["share_features_extractor"] = True
+    if algo == "iql" and setting["placement"] == "critic" and spec.learner != "bc":
+        # V and Q on one encoder, the actor on its own (behaviour cloning trains the actor alone: nothing to share)
+        policy_kwargs["share_critic_features_extractor"] = True
     if dcfg.encoder is not None and not pretrains(arm):  # every network's own encoder of that kind, untrained
         from sb3_icvf.nets.encoders import EncoderFeaturesExtractor
 
@@ -256,7 +259,7 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
                                                  include_state=bool(setting.get("raw_state")),
                                                  **{**policy_kwargs,
                                                     "share_features_extractor": setting["placement"] == "shared"})
-        if algo == "iql" and setting["placement"] == "each":  # Q's and the actor's encoders: copies of phi too
+        if algo == "iql" and setting["placement"] in ("each", "critic"):  # Q's (each) and the actor's: copies of phi
             policy_kwargs["default_features_extractor_class"] = policy_kwargs["features_extractor_class"]
             policy_kwargs["default_features_extractor_kwargs"] = policy_kwargs["features_extractor_kwargs"]
         # (CQLSAC without sharing builds the actor's and the critic's encoders from the same class and keywords)

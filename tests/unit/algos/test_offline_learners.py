@@ -625,6 +625,59 @@ def test_iql_shared_extractor_step_equals_three_passes(datasets):
             th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
 
 
+def test_iql_critic_shared_extractor_layout_and_step(datasets, tmp_path):
+    """``share_critic_features_extractor``: V and Q read one extractor (trained by the critic's optimiser only),
+    the actor its own (in the actor's optimiser only); a step equals the reference with V's pass written out, and
+    the layout survives save/load."""
+    import copy
+
+    pk = {"features_extractor_class": LinearExtractor, "default_features_extractor_class": LinearExtractor,
+          "share_critic_features_extractor": True}
+    model = quiet(make_model("iql", dataset=datasets["iql"], policy_kwargs=pk))
+    p = model.policy
+    assert p.qf_features_extractor is p.vf_features_extractor
+    assert p.pi_features_extractor is not p.vf_features_extractor and p.shares_critic_features
+    critic_ids = {id(q) for g in p.critic_optimizer.param_groups for q in g["params"]}
+    actor_ids = {id(q) for g in p.actor_optimizer.param_groups for q in g["params"]}
+    assert {id(q) for q in p.vf_features_extractor.parameters()} <= critic_ids
+    assert {id(q) for q in p.pi_features_extractor.parameters()} <= actor_ids
+    assert not critic_ids & actor_ids
+    assert len(critic_ids) == len({id(q) for m in (p.value_net, p.q_net, p.vf_features_extractor)
+                                   for q in m.parameters()})
+    reference = copy.deepcopy(model)
+    np.random.seed(4)
+    th.manual_seed(4)
+    model.train(1, BATCH)
+    np.random.seed(4)
+    th.manual_seed(4)
+    r, rp = reference, reference.policy
+    data = r.replay_buffer.sample(BATCH)
+    rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
+    q_features = rp.q_features(data.observations)
+    with th.no_grad():
+        target_q = rp.q_values(q_features, data.actions, target=True).min(0).values
+        next_v = rp.value(data.next_observations)
+    v = rp.value(data.observations)  # a second pass of the shared encoder: the same features
+    loss = (r.value_loss(v, target_q) + r.critic_loss(rp.q_values(q_features, data.actions), rewards, dones, next_v)
+            + r.actor_loss(data.observations, data.actions, (target_q - v).detach()))
+    rp.critic_optimizer.zero_grad(set_to_none=True)
+    rp.actor_optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    rp.critic_optimizer.step()
+    rp.actor_optimizer.step()
+    for (name, a), b in zip(model.policy.named_parameters(), rp.parameters(), strict=True):
+        if "target" not in name:
+            th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
+    model.save(tmp_path / "critic_shared.zip")
+    loaded = IQL.load(tmp_path / "critic_shared.zip", device="cpu")
+    assert loaded.policy.qf_features_extractor is loaded.policy.vf_features_extractor
+    assert loaded.policy.pi_features_extractor is not loaded.policy.vf_features_extractor
+    obs = data.observations[:5]
+    th.testing.assert_close(loaded.policy.actor_mean(obs), model.policy.actor_mean(obs))
+    with pytest.raises(ValueError, match="already gives V and Q one extractor"):
+        make_model("iql", policy_kwargs={**pk, "share_features_extractor": True})
+
+
 def test_iql_actor_only_behaviour_cloning_equals_the_full_step(datasets, tmp_path):
     """``train_critic=False`` at temperature 0 leaves V and Q at their initial values, and the actor learns
     exactly what it learns beside the critic (its weights are 1 either way)."""
