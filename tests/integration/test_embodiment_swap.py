@@ -724,6 +724,41 @@ def test_each_placement_gives_every_network_its_own_copy_of_phi(tmp_path: Path, 
     assert es.unit_key(v_only, "icvf_cross", 0) != es.unit_key(cfg, "icvf_cross", 0)
 
 
+def test_critic_placement_gives_v_and_q_one_encoder_and_the_actor_its_own(tmp_path: Path) -> None:
+    """Placement critic (IQL): V and Q share one encoder (phi's, in the regulariser's reach; an untrained one for
+    the arms without phi), the actor has its own (a copy of phi); end to end, keys of its own, behaviour cloning
+    unchanged, and CQLSAC refuses it at load (its critic's one encoder is its 'each')."""
+    import torch as th
+
+    from sb3_icvf.experiments.common import apply_overrides
+    from sb3_icvf.extractor import PretrainedFeaturesExtractor
+
+    values = _cqlsac_values(tmp_path, "downstream.algo=iql", "downstream.placement=critic",
+                            "downstream.mode=regularised", "downstream.steps=4", "downstream.eval_interval=2")
+    values["arms"] = ["none", "icvf_cross", "bc_expert"]
+    cfg = es.SwapConfig.from_dict(values)
+    result = es.run_embodiment_swap(cfg, tmp_path / "out", log=lambda _: None)
+    assert "regularised, critic" in result["table"]
+    env = es.make_env(cfg.data)
+    model = es.build_unit(cfg, "icvf_cross", 0, env, es.labelled_data(cfg, "icvf_cross", 0))
+    p = model.policy
+    assert p.qf_features_extractor is p.vf_features_extractor is model._representation_extractor()
+    assert isinstance(p.pi_features_extractor, PretrainedFeaturesExtractor)
+    assert p.pi_features_extractor is not p.vf_features_extractor
+    assert all(th.equal(v, p.vf_features_extractor.state_dict()[k])
+               for k, v in p.pi_features_extractor.state_dict().items())  # both start from phi
+    none = es.build_unit(cfg, "none", 0, env, es.labelled_data(cfg, "none", 0)).policy
+    assert none.qf_features_extractor is none.vf_features_extractor is not none.pi_features_extractor
+    bc = es.build_unit(cfg, "bc_expert", 0, env, es.labelled_data(cfg, "bc_expert", 0)).policy
+    assert bc.qf_features_extractor is not bc.vf_features_extractor  # the actor alone trains: nothing shared
+    env.close()
+    v_only = es.SwapConfig.from_dict(apply_overrides(values, ["downstream.placement=v_only"]))
+    for arm in ("none", "icvf_cross"):
+        assert es.unit_key(v_only, arm, 0) != es.unit_key(cfg, arm, 0)
+    with pytest.raises(ValueError, match="does not support"):
+        es.SwapConfig.from_dict(apply_overrides(values, ["downstream.algo=cqlsac"]))
+
+
 def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
     smoke, cql = es.SwapConfig.from_yaml(SMOKE), es.SwapConfig.from_yaml(CQLSAC_SMOKE)
     assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"
