@@ -91,6 +91,17 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     alone = trained_unit_probe.main(["--config", str(conf), "--arms", "icvf_cross", "--seeds", "0", "--rows", "64",
                                      "--against", "none"])
     assert "actor_gap" not in alone["icvf_cross-s0"] and alone["icvf_cross-s0"]["ess_fraction"] > 0
+    # --latest reads a unit still training (or stopped) at its last evaluation's save; without it, that is missing
+    import shutil
+
+    shutil.copy(kept.with_suffix(".moved"), es.unit_partial(cfg, "none", 0))
+    with pytest.raises(FileNotFoundError, match="no finished model"):
+        es.trained_unit_probe(cfg, "none", 0)
+    latest = trained_unit_probe.main(["--config", str(conf), "--arms", "none", "--seeds", "0", "--rows", "64",
+                                      "--latest"])
+    assert latest["none-s0"]["steps"] == units["none-s0"]["steps"] > 0
+    assert latest["none-s0"]["ess_fraction"] == pytest.approx(units["none-s0"]["ess_fraction"])
+    es.unit_partial(cfg, "none", 0).unlink()
     with pytest.raises(SystemExit):  # before the experiment: its representations are not there
         value_head_probe.main(["--config", str(conf), "--set", f"cache_dir={tmp_path / 'empty'}"])
     with pytest.raises(SystemExit):  # a CNN end to end needs frames

@@ -163,17 +163,21 @@ def value_head_probe(cfg: SwapConfig, ckpts: dict[str, str], *, steps: int | Non
     return out
 
 
-def _finished_unit(cfg: SwapConfig, arm: str, seed: int) -> Any:
+def _finished_unit(cfg: SwapConfig, arm: str, seed: int, latest: bool = False) -> Any:
     """A finished IQL, CQLSAC or behaviour-cloning (IQL) unit's kept model (``*.final.zip`` in the cache), loaded for
-    inspection."""
+    inspection; with ``latest``, an unfinished unit's model as saved at its last evaluation (running or stopped)."""
     from sb3_icvf.algos import CQLSAC, IQL
 
     if arm not in ARMS:
         raise ValueError(f"trained_unit_probe reads an IQL, CQLSAC or behaviour-cloning unit; {arm!r} is not an arm "
                          f"(arms: {sorted(ARMS)})")
-    final = final_model_path(unit_partial(cfg, arm, seed))
+    partial = unit_partial(cfg, arm, seed)
+    final = final_model_path(partial)
+    if not final.is_file() and latest and partial.is_file():
+        final = partial
     if not final.is_file():
-        raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {final}; "
+        where = f"{final} (nor a saved unfinished one at {partial})" if latest else str(final)
+        raise FileNotFoundError(f"no finished model of {arm!r} seed {seed} for this config at {where}; "
                                 "run the experiment first")
     env = make_env(cfg.data)
     model = (IQL if unit_algo(cfg.downstream, arm) == "iql" else CQLSAC).load(final, env=env, device="cpu")
@@ -197,7 +201,7 @@ def _batched(policy: Any, fn: Callable[..., Any], obs: np.ndarray, actions: np.n
 
 
 def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096,
-                       against: str | None = None) -> dict[str, float]:
+                       against: str | None = None, latest: bool = False) -> dict[str, float]:
     """What a finished unit learned, link by link. IQL: how its V(s) tracks the Gripper data's held-out
     discounted returns (``v_return_r2``: squared correlation, since V is an expectile of Q, not the mean return),
     and the advantage weights its actor trained with on ``rows`` of its own labelled data
@@ -206,8 +210,9 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
     the actor reacts to the frames at all, and how it follows the data's and the expert's actions
     (:func:`actor_responsiveness`). With ``against`` (another arm), ``actor_gap``: the mean
     |action difference| of the two arms' actors (same seed) on the held-out frames, left out where that arm has
-    no kept model. It reads the units' kept models: the experiment must have run them."""
-    model = _finished_unit(cfg, arm, seed)
+    no kept model. It reads the units' kept models: the experiment must have run them (with ``latest``, a unit
+    still training is read at its last evaluation's save). ``steps``: the gradient steps the model had taken."""
+    model = _finished_unit(cfg, arm, seed, latest=latest)
     mixed, keep, test, raw = probe_rows(cfg)
     returns = discounted_returns(mixed, model.gamma)[keep]
     data = labelled_data(cfg, arm, seed, mixed=mixed)
@@ -234,6 +239,7 @@ def trained_unit_probe(cfg: SwapConfig, arm: str, seed: int, *, rows: int = 4096
             other_mean = _cqlsac_actor if unit_algo(cfg.downstream, against) == "cqlsac" else _iql_actor
             gap = actor_mean(model, raw[test]) - other_mean(other, raw[test])
             stats["actor_gap"] = float(np.abs(gap).mean())
+    stats["steps"] = float(model.num_timesteps)
     return stats
 
 

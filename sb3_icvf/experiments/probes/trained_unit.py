@@ -4,7 +4,8 @@ sample size); for CQLSAC: which link fails (the encoder's fit to the returns, th
 expert's actions, the actor's use of them); for behaviour cloning its actor alone; for every unit how its actor
 follows the data's and the expert's actions; see ``embodiment_swap.trained_unit_probe``. Usage:
 ``sb3-icvf probe trained_unit --config zoo_configs/experiments/embodiment_swap_pixels_cpu.yml
-[--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--json PATH] [--set KEY=VALUE]``."""
+[--arms none icvf_cross] [--seeds 0 1] [--rows 4096] [--against none] [--latest] [--json PATH] [--set KEY=VALUE]``
+(``--latest``: a unit still training, or stopped, is read at its last evaluation's save)."""
 
 from __future__ import annotations
 
@@ -14,15 +15,15 @@ from pathlib import Path
 from sb3_icvf.experiments.probes import add_config_arguments, config_path, load_experiment_config
 
 SUMMARY = "embodiment swap: what each finished unit learned (IQL: V and advantage weights; CQLSAC: encoder, critic, actor)"
-COLUMNS = ("v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
+COLUMNS = ("steps", "v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
            "ess_fraction", "expert_share", "expert_weight_share", "actor_action_std", "actor_features_varying",
            "actor_gap")
 #: a CQLSAC unit's columns (see ``embodiment_swap.cqlsac_unit_links``)
-CQLSAC_COLUMNS = ("encoder_return_r2", "q_return_r2", "data_over_random", "data_over_actor", "actor_q_gain",
+CQLSAC_COLUMNS = ("steps", "encoder_return_r2", "q_return_r2", "data_over_random", "data_over_actor", "actor_q_gain",
                   "actor_gap_data", "zero_gap_data", "actor_action_std", "actor_features_varying", "actor_gap")
 #: every unit's actor (behaviour cloning's too): does it vary, and does it follow the data's and the expert's actions
 #: (speed and turn; the expert's rows carry no action noise)
-ACTOR_COLUMNS = ("actor_action_std", "data_action_std", "actor_features_varying", "actor_data_corr_0",
+ACTOR_COLUMNS = ("steps", "actor_action_std", "data_action_std", "actor_features_varying", "actor_data_corr_0",
                  "actor_data_corr_1", "actor_expert_corr_0", "actor_expert_corr_1")
 
 
@@ -32,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="seeds (default: the config's)")
     parser.add_argument("--rows", type=int, default=4096, help="labelled rows for the advantage statistics")
     parser.add_argument("--against", default=None, help="an arm whose actor each unit's is compared with (same seed)")
+    parser.add_argument("--latest", action="store_true",
+                        help="read an unfinished unit at its last evaluation's save (the row's steps say which)")
     parser.add_argument("--json", default=None, help="also write the values here")
 
 
@@ -57,7 +60,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
     for arm in arms:
         for seed in args.seeds or cfg.seeds:
             try:
-                values[f"{arm}-s{seed}"] = es.trained_unit_probe(cfg, arm, seed, rows=args.rows, against=args.against)
+                values[f"{arm}-s{seed}"] = es.trained_unit_probe(cfg, arm, seed, rows=args.rows, against=args.against,
+                                                                  latest=args.latest)
             except FileNotFoundError:  # not run, or run before finished models were kept
                 missing.append(f"{arm}-s{seed}")
             except ValueError as err:
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict[str, 
     print(f"{cfg.name}: trained units (held-out returns; labelled statistics on {args.rows} rows)")
     # one table per learner (IQL units have V, CQLSAC units do not), then every unit's actor
     for columns in (COLUMNS, CQLSAC_COLUMNS, ACTOR_COLUMNS):
-        units = {u: v for u, v in values.items() if columns[0] in v}
+        units = {u: v for u, v in values.items() if columns[1] in v}  # (columns[0]: steps, in every row)
         if units:
             print("| unit | " + " | ".join(columns) + " |\n|---|" + "---|" * len(columns))
             for unit, v in units.items():
