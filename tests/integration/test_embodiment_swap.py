@@ -770,6 +770,26 @@ def test_critic_placement_gives_v_and_q_one_encoder_and_the_actor_its_own(tmp_pa
         es.SwapConfig.from_dict(apply_overrides(values, ["downstream.algo=cqlsac"]))
 
 
+def test_data_view_reaches_the_data_and_the_evaluation_env() -> None:
+    """data.view Ego: the collection specs and the evaluation env use the robot's camera; the default Allo keeps
+    every key; Ego with State data, or an unknown view, is an error at load."""
+    pixels = {"arms": ["none"], "data": {"obs": "Pixels", "render_size": 36, "frames": 200}}
+    ego = es.SwapConfig.from_dict({**pixels, "data": {**pixels["data"], "view": "Ego"}})
+    allo = es.SwapConfig.from_dict({**pixels, "data": {**pixels["data"], "view": "Allo"}})
+    default = es.SwapConfig.from_dict(pixels)
+    assert {s["view"] for s in es.collect_specs(ego.data, "Gripper")} == {"Ego"}
+    env = es.make_env(ego.data)
+    assert "-Ego-" in env.spec.id and env.observation_space.shape == (36, 36, 3)
+    env.close()
+    assert es.unit_key(allo, "none", 0) == es.unit_key(default, "none", 0) != es.unit_key(ego, "none", 0)
+    assert es.data_path(Path("c"), es.collect_specs(allo.data, "Gripper")[0]) == \
+        es.data_path(Path("c"), es.collect_specs(default.data, "Gripper")[0])
+    with pytest.raises(ValueError, match="camera setting of Pixels frames"):
+        es.SwapConfig.from_dict({"arms": ["none"], "data": {"obs": "State", "view": "Ego"}})
+    with pytest.raises(ValueError, match="unknown data.view 'ego2'"):
+        es.SwapConfig.from_dict({**pixels, "data": {**pixels["data"], "view": "ego2"}})
+
+
 def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
     smoke, cql = es.SwapConfig.from_yaml(SMOKE), es.SwapConfig.from_yaml(CQLSAC_SMOKE)
     assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"

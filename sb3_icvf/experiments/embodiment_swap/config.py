@@ -33,6 +33,8 @@ class DataConfig:
     """Per embodiment: ``frames`` transitions, ``expert_fraction`` from the expert, the rest suboptimal."""
 
     obs: str = "State"
+    #: the camera of Pixels frames: "Allo" (the whole arena, fixed) or "Ego" (follows and turns with the robot)
+    view: str = "Allo"
     variant: str = "TestLayout"
     state_layout: str = "shared"
     render_size: int = 64
@@ -45,9 +47,12 @@ class DataConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from envs.sweep.ids import OBS_TYPES, STATE_LAYOUTS, VARIANTS
+        from envs.sweep.ids import OBS_TYPES, STATE_LAYOUTS, VARIANTS, VIEW_MODES
 
         choice(self.obs, OBS_TYPES, "obs")
+        choice(self.view, VIEW_MODES, "data.view")
+        if self.view != "Allo" and self.obs != "Pixels":
+            raise ValueError(f"data.view {self.view!r} is a camera setting of Pixels frames; data.obs is {self.obs!r}")
         choice(self.variant, VARIANTS, "variant")
         choice(self.state_layout, STATE_LAYOUTS, "state_layout")
         if not 0.0 < float(self.expert_fraction) <= 1.0:

@@ -66,7 +66,7 @@ def state_twin(cfg: SwapConfig, mixed: OfflineDataset) -> OfflineDataset:
 
     if cfg.data.state_layout != "shared":
         raise ValueError(f"state probes read the shared state layout, got data.state_layout {cfg.data.state_layout!r}")
-    data = dataclasses.replace(cfg.data, obs="State")
+    data = dataclasses.replace(cfg.data, obs="State", view="Allo")  # (the state has no camera)
     for spec in collect_specs(data, TARGET):
         collect_one(Path(cfg.cache_dir), spec)
     _, twin = load_embodiment(Path(cfg.cache_dir), data, TARGET)

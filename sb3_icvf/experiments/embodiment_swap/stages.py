@@ -50,7 +50,7 @@ def collect_specs(cfg: DataConfig, embodiment: str) -> list[dict[str, Any]]:
     expert = cfg.experts.get(embodiment, "expert")
     noisy = "reactive_noisy" if expert == "reactive" else "noisy"
     common = dict(
-        embodiment=embodiment, obs=cfg.obs, variant=cfg.variant, view="Allo",
+        embodiment=embodiment, obs=cfg.obs, variant=cfg.variant, view=cfg.view,
         render_size=cfg.render_size, state_layout=cfg.state_layout,
         noise_std=cfg.noise_std, pause_prob=cfg.pause_prob,
     )
@@ -133,7 +133,7 @@ def make_env(cfg: DataConfig) -> Any:
     """The Gripper's evaluation env, in the data's observation type, variant and layout."""
     from sb3_icvf.collect import SweepCollectConfig, make_sweep_env
 
-    collect = SweepCollectConfig(embodiment=TARGET, obs=cfg.obs, variant=cfg.variant,
+    collect = SweepCollectConfig(embodiment=TARGET, obs=cfg.obs, variant=cfg.variant, view=cfg.view,
                                  render_size=cfg.render_size, state_layout=cfg.state_layout)
     return make_sweep_env(collect.validated())
 
