@@ -790,6 +790,39 @@ def test_data_view_reaches_the_data_and_the_evaluation_env() -> None:
         es.SwapConfig.from_dict({**pixels, "data": {**pixels["data"], "view": "ego2"}})
 
 
+def test_downstream_actor_reaches_iql_and_bc_units(tmp_path: Path) -> None:
+    """downstream.actor mixture: IQL's and behaviour cloning's units get the mixture head with n_components, under
+    keys of their own (the default keeps every key; n_components alone changes none); end to end; bad values and
+    CQLSAC are errors at load."""
+    from sb3_icvf.experiments.common import apply_overrides
+
+    values = _cqlsac_values(tmp_path, "downstream.algo=iql", "downstream.steps=4", "downstream.eval_interval=2")
+    values["arms"] = ["none", "bc_expert"]
+    base = es.SwapConfig.from_dict(values)
+    import copy
+
+    mix = es.SwapConfig.from_dict(apply_overrides(copy.deepcopy(values), ["downstream.actor=mixture",
+                                                                          "downstream.n_components=3"]))
+    for arm in ("none", "bc_expert"):
+        kwargs = es.unit_learner(mix, arm, 0)[2]["policy_kwargs"]
+        assert (kwargs["actor"], kwargs["n_components"]) == ("mixture", 3)
+        assert "actor" not in es.unit_learner(base, arm, 0)[2]["policy_kwargs"]
+        assert es.unit_key(mix, arm, 0) != es.unit_key(base, arm, 0)
+    only_k = es.SwapConfig.from_dict(apply_overrides(copy.deepcopy(values), ["downstream.n_components=3"]))
+    assert es.unit_key(only_k, "none", 0) == es.unit_key(base, "none", 0)
+    es.run_embodiment_swap(mix, tmp_path / "out", log=lambda _: None)
+    env = es.make_env(mix.data)
+    model = es.build_unit(mix, "none", 0, env, es.labelled_data(mix, "none", 0))
+    assert model.policy.actor_type == "mixture" and model.policy.n_components == 3
+    env.close()
+    with pytest.raises(ValueError, match="unknown downstream.actor 'beta'"):
+        es.SwapConfig.from_dict(apply_overrides(copy.deepcopy(values), ["downstream.actor=beta"]))
+    with pytest.raises(ValueError, match="n_components must be a positive int"):
+        es.SwapConfig.from_dict(apply_overrides(copy.deepcopy(values), ["downstream.n_components=0"]))
+    with pytest.raises(ValueError, match="is IQL's actor head"):
+        es.SwapConfig.from_dict(apply_overrides(copy.deepcopy(values), ["downstream.algo=cqlsac", "downstream.actor=mixture"]))
+
+
 def test_shipped_cqlsac_smoke_is_the_smoke_config_under_cqlsac() -> None:
     smoke, cql = es.SwapConfig.from_yaml(SMOKE), es.SwapConfig.from_yaml(CQLSAC_SMOKE)
     assert cql.downstream.algo == "cqlsac" and smoke.downstream.algo == "iql"

@@ -157,6 +157,12 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         """Advantage-weighted behaviour cloning: exp(beta A) (clipped) times the BC loss. ``features``: the shared
         encoder's output on ``obs`` when the caller has it (the actor reads it detached), so it is not recomputed."""
         weight = th.exp(self.temperature * advantage).clamp(max=self.max_weight)
+        if self.policy.actor_type == "mixture":  # the mixture's negative log-likelihood of the data's action
+            if features is None:
+                features = self.policy.extract_features(obs, self.policy.pi_features_extractor)
+            with th.no_grad():
+                self._actor_batch_std = self.policy.actor_mean_from_features(features).std(0).mean()
+            return (weight * -self.policy.actor_log_prob_from_features(features, actions)).mean()
         mean = self.policy.actor_mean(obs) if features is None else self.policy.actor_mean_from_features(features)
         self._actor_batch_std = mean.detach().std(0).mean()  # logged: 0 when the actor plays one action everywhere
         if self.policy.actor_type == "gaussian":

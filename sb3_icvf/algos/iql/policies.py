@@ -18,6 +18,7 @@ never on which or how large an extractor was built before it.
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -38,6 +39,8 @@ from torch import nn
 from sb3_icvf.nets.ensemble import EnsembleMLP
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+#: the actor heads (see IQLPolicy's ``actor``)
+ACTORS = ("deterministic", "gaussian", "mixture")
 
 
 class ComponentRNG:
@@ -79,8 +82,11 @@ class IQLPolicy(BasePolicy):
     """Actor, twin critic and value network for :class:`~sb3_icvf.algos.iql.IQL`.
 
     :param net_arch: hidden sizes, a list for all three or a dict with keys ``pi``, ``qf``, ``vf``.
-    :param actor: "deterministic" (tanh MLP, squared-error BC) or "gaussian" (tanh mean,
-        state-independent log-std, log-likelihood BC).
+    :param actor: "deterministic" (tanh MLP, squared-error BC), "gaussian" (tanh mean,
+        state-independent log-std, log-likelihood BC) or "mixture" (``n_components`` Gaussians with state-dependent
+        weights, tanh means and log-stds, log-likelihood BC; it acts with the mean of its most probable component,
+        so where the data's actions split, e.g. forwards or backwards, it picks one instead of averaging to 0).
+    :param n_components: the mixture actor's number of Gaussians.
     :param features_extractor_class: the extractor of V(s) (and of everything when shared).
     :param default_features_extractor_class: the extractor of Q and of the actor when not shared.
     :param default_features_extractor_kwargs: its keywords (e.g. a pretrained extractor's, for a copy each).
@@ -96,6 +102,7 @@ class IQLPolicy(BasePolicy):
         net_arch: list[int] | dict[str, list[int]] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         actor: str = "deterministic",
+        n_components: int = 5,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         default_features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
@@ -120,8 +127,10 @@ class IQLPolicy(BasePolicy):
             self.optimizer_kwargs["fused"] = True  # one kernel per optimiser step: cheaper on small nets
         if activation_fn is not nn.ReLU:
             raise ValueError(f"IQL's networks are batched ReLU MLPs; activation_fn={activation_fn.__name__} is not supported")
-        if actor not in ("deterministic", "gaussian"):
-            raise ValueError(f"unknown actor {actor!r}; valid: 'deterministic', 'gaussian'")
+        if actor not in ACTORS:
+            raise ValueError(f"unknown actor {actor!r}; valid: {', '.join(repr(a) for a in ACTORS)}")
+        if isinstance(n_components, bool) or not isinstance(n_components, int) or n_components < 1:
+            raise ValueError(f"n_components must be a positive int, got {n_components!r}")
         if net_arch is None:
             net_arch = [256, 256]
         arch = net_arch if isinstance(net_arch, dict) else {"pi": net_arch, "qf": net_arch, "vf": net_arch}
@@ -131,6 +140,7 @@ class IQLPolicy(BasePolicy):
         self.net_arch = arch
         self.activation_fn = activation_fn
         self.actor_type = actor
+        self.n_components = n_components
         if share_features_extractor and share_critic_features_extractor:
             raise ValueError("share_features_extractor=True already gives V and Q one extractor (the actor's too); "
                              "set share_critic_features_extractor=True alone to give the actor its own")
@@ -172,8 +182,12 @@ class IQLPolicy(BasePolicy):
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.requires_grad_(False)
         pi_dim = self.pi_features_extractor.features_dim
+        # the mixture's head: per component a logit, a mean and a log-std per action dimension
+        out_dim = self.n_components * (1 + 2 * action_dim) if self.actor_type == "mixture" else action_dim
         with rng("actor_net"):
-            self.actor_net = EnsembleMLP(pi_dim, [*self.net_arch["pi"], action_dim], 1, final_activation=False)
+            self.actor_net = EnsembleMLP(pi_dim, [*self.net_arch["pi"], out_dim], 1, final_activation=False)
+        if self.actor_type == "mixture":
+            self._spread_mixture_means(action_dim)
         self.log_std = nn.Parameter(th.zeros(action_dim)) if self.actor_type == "gaussian" else None
 
         # Q, V and their extractors learn together (one backward); the actor has its own optimizer
@@ -189,12 +203,25 @@ class IQLPolicy(BasePolicy):
         self.critic_optimizer = self.optimizer_class(critic_params, lr=lr_schedule(1), **self.optimizer_kwargs)
         self.actor_optimizer = self.optimizer_class(actor_params, lr=lr_schedule(1), **self.optimizer_kwargs)
 
+    def _spread_mixture_means(self, action_dim: int) -> None:
+        """Start the mixture's component means spread over (-0.8, 0.8) in every action dimension (their output
+        biases; no RNG draw): components that all start at 0 stay one wide Gaussian for a long time before they
+        split, as mixture density networks do without such a start."""
+        k = self.n_components
+        bias = self.actor_net.biases[-1] if len(self.actor_net.biases) else self.actor_net.bias0
+        spread = th.atanh(th.linspace(-0.8, 0.8, k)) if k > 1 else th.zeros(1)
+        with th.no_grad():
+            for c in range(k):
+                start = k + c * 2 * action_dim  # after the K logits: component c's means, then its log-stds
+                bias.view(-1)[start:start + action_dim] = spread[c]
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
             net_arch=self.net_arch,
             activation_fn=self.activation_fn,
             actor=self.actor_type,
+            n_components=self.n_components,
             default_features_extractor_class=self.default_features_extractor_class,
             default_features_extractor_kwargs=self.default_features_extractor_kwargs,
             share_features_extractor=self.share_features_extractor,
@@ -229,16 +256,44 @@ class IQLPolicy(BasePolicy):
         return self.actor_mean_from_features(self.extract_features(obs, self.pi_features_extractor))
 
     def actor_mean_from_features(self, features: th.Tensor) -> th.Tensor:
-        """The actor's action from its extractor's output (detached when the extractor is shared)."""
+        """The actor's action from its extractor's output (detached when the extractor is shared); the mixture's:
+        the mean of its most probable component."""
+        if self.actor_type == "mixture":
+            logits, means, _ = self.mixture_from_features(features)
+            best = logits.argmax(-1)
+            return means[th.arange(len(best), device=best.device), best]
         if self.share_features_extractor:
             features = features.detach()
         return th.tanh(self.actor_net(features)[0])
+
+    def mixture_from_features(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """The mixture actor's log-weights ``(B, K)``, tanh means and clamped log-stds ``(B, K, action_dim)``."""
+        if self.share_features_extractor:
+            features = features.detach()
+        out = self.actor_net(features)[0]
+        k = self.n_components
+        logits, rest = out[:, :k], out[:, k:].reshape(len(out), k, 2, -1)
+        return th.log_softmax(logits, -1), th.tanh(rest[:, :, 0]), rest[:, :, 1].clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def actor_log_prob_from_features(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """log pi(a | s) of the mixture actor, ``(B,)``: log-sum-exp over components of weight times diagonal
+        Gaussian density."""
+        log_w, means, log_std = self.mixture_from_features(features)
+        z = (actions.unsqueeze(1) - means) / log_std.exp()
+        comp = -(z.square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
+        return th.logsumexp(log_w + comp, -1)
 
     def actor_log_std(self) -> th.Tensor:
         assert self.log_std is not None
         return self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        if self.actor_type == "mixture" and not deterministic:  # a component by its weight, then its Gaussian
+            log_w, means, log_std = self.mixture_from_features(
+                self.extract_features(observation, self.pi_features_extractor))
+            pick = th.distributions.Categorical(logits=log_w).sample()
+            rows = th.arange(len(pick), device=pick.device)
+            return (means[rows, pick] + th.randn_like(means[rows, pick]) * log_std[rows, pick].exp()).clamp(-1.0, 1.0)
         mean = self.actor_mean(observation)
         if deterministic or self.log_std is None:
             return mean
@@ -269,4 +324,4 @@ class MultiInputPolicy(IQLPolicy):
 MlpPolicy = IQLPolicy
 
 
-__all__ = ["CnnPolicy", "ComponentRNG", "IQLPolicy", "MlpPolicy", "MultiInputPolicy"]
+__all__ = ["ACTORS", "CnnPolicy", "ComponentRNG", "IQLPolicy", "MlpPolicy", "MultiInputPolicy"]

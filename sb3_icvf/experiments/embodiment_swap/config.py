@@ -98,6 +98,10 @@ class DownstreamConfig:
     #: so with such arms it must be their pre-training's encoder (checked at load)
     encoder: str | None = None
     encoder_kwargs: dict = field(default_factory=dict)
+    #: IQL's actor head (its iql arms' and every bc arm's): "deterministic" (squared-error cloning), "gaussian" or
+    #: "mixture" (``n_components`` Gaussians: where the data's actions split, it acts with one mode, not their mean)
+    actor: str = "deterministic"
+    n_components: int = 5
 
     def __post_init__(self) -> None:
         choice(self.mode, MODES, "mode")
@@ -123,6 +127,14 @@ class DownstreamConfig:
         if not isinstance(self.encoder_kwargs, dict) or (self.encoder_kwargs and self.encoder is None):
             raise ValueError(f"downstream.encoder_kwargs must be a mapping and needs downstream.encoder, got "
                              f"{self.encoder_kwargs!r} with encoder {self.encoder!r}")
+        from sb3_icvf.algos.iql.policies import ACTORS
+
+        choice(self.actor, ACTORS, "downstream.actor")
+        if isinstance(self.n_components, bool) or not isinstance(self.n_components, int) or self.n_components < 1:
+            raise ValueError(f"downstream.n_components must be a positive int, got {self.n_components!r}")
+        if self.actor != "deterministic" and self.algo == "cqlsac":
+            raise ValueError(f"downstream.actor {self.actor!r} is IQL's actor head; with downstream.algo cqlsac the "
+                             "learner is SAC's Gaussian actor (only the bc arms would read it)")
         if self.iql:  # IQL trains the iql arms and every bc arm, whatever algo is
             from sb3_icvf.algos import IQL
 

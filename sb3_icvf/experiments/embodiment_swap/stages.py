@@ -197,6 +197,8 @@ def unit_key(cfg: SwapConfig, arm: str, seed: int) -> str:
     # so IQL keys stay as before algo existed, and a bc arm's is the same under either algo
     for unread in (("algo", "cqlsac") if unit_algo(cfg.downstream, arm) == "iql" else ("iql",)):
         downstream.pop(unread, None)
+    if cfg.downstream.actor != "mixture":  # only the mixture head reads its number of components
+        downstream.pop("n_components", None)
     if unit_algo(cfg.downstream, arm) == "cqlsac" and isinstance(downstream.get("net_arch"), dict):
         downstream["net_arch"] = {k: v for k, v in downstream["net_arch"].items() if k != "vf"}  # SAC has no V
     if shares_untrained_encoder(cfg, arm):  # such units once had three encoders: a key of their own
@@ -236,6 +238,10 @@ def unit_learner(cfg: SwapConfig, arm: str, seed: int) -> tuple[type, str, dict[
     if (algo == "cqlsac" and setting["placement"] == "shared") or shares_untrained_encoder(cfg, arm):
         # the paper's XMagical learner: one encoder, trained by the critic, read detached by the actor
         policy_kwargs["share_features_extractor"] = True
+    if algo == "iql" and dcfg.actor != "deterministic":  # IQL's actor head (bc arms are IQL units too)
+        policy_kwargs["actor"] = dcfg.actor
+        if dcfg.actor == "mixture":
+            policy_kwargs["n_components"] = dcfg.n_components
     if algo == "iql" and setting["placement"] == "critic" and spec.learner != "bc":
         # V and Q on one encoder, the actor on its own (behaviour cloning trains the actor alone: nothing to share)
         policy_kwargs["share_critic_features_extractor"] = True

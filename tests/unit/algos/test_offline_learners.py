@@ -482,6 +482,60 @@ def test_iql_gaussian_actor_log_likelihood():
     assert not np.allclose(model.predict(obs.numpy(), deterministic=False)[0], det)
 
 
+def test_iql_mixture_actor_log_likelihood_and_mode(tmp_path):
+    """The mixture actor: its BC loss is the weighted negative log-likelihood of the Gaussian mixture (checked
+    against torch.distributions), its deterministic action the mean of its most probable component, sampling
+    draws a component and its Gaussian, and save/load keeps the head."""
+    model = make_model("iql", policy_kwargs={"actor": "mixture", "n_components": 3})
+    policy = model.policy
+    assert policy.log_std is None and policy.n_components == 3
+    obs = th.as_tensor(observations("Pendulum-v1", 5))
+    actions = th.tensor([[0.5], [-0.5], [0.0], [0.9], [-1.0]])
+    advantage = th.tensor([0.1, -0.2, 0.0, 0.3, 5.0])
+    with th.no_grad():
+        features = policy.extract_features(obs, policy.pi_features_extractor)
+        log_w, means, log_std = policy.mixture_from_features(features)
+    assert log_w.shape == (5, 3) and means.shape == log_std.shape == (5, 3, 1)
+    mix = th.distributions.MixtureSameFamily(
+        th.distributions.Categorical(logits=log_w),
+        th.distributions.Independent(th.distributions.Normal(means, log_std.exp()), 1))
+    weights = th.exp(3.0 * advantage).clamp(max=100.0)
+    th.testing.assert_close(model.actor_loss(obs, actions, advantage).detach(), (weights * -mix.log_prob(actions)).mean())
+    best = log_w.argmax(-1)
+    mode = means[th.arange(5), best]
+    th.testing.assert_close(policy.actor_mean(obs).detach(), mode)
+    det = model.predict(obs.numpy(), deterministic=True)[0]
+    np.testing.assert_allclose(det, 2.0 * mode.numpy(), rtol=1e-5, atol=1e-6)  # [-1, 1] -> Pendulum's [-2, 2]
+    assert not np.allclose(model.predict(obs.numpy(), deterministic=False)[0], det)
+    model.save(tmp_path / "mixture.zip")
+    loaded = IQL.load(tmp_path / "mixture.zip", device="cpu")
+    assert loaded.policy.actor_type == "mixture" and loaded.policy.n_components == 3
+    th.testing.assert_close(loaded.policy.actor_mean(obs), policy.actor_mean(obs))
+    with pytest.raises(ValueError, match="n_components must be a positive int"):
+        make_model("iql", policy_kwargs={"actor": "mixture", "n_components": 0})
+
+
+def test_iql_mixture_actor_picks_a_mode_where_the_deterministic_one_averages():
+    """Where the data's actions split (the same state, half -0.8 and half +0.8), squared-error cloning learns
+    their average, 0, and the mixture learns to act with one of the two."""
+    from sb3_icvf.data.passive import PassiveDataset
+
+    n = 512
+    frames = PassiveDataset(np.zeros((n + 1, 3), np.float32), episode_ends=np.eye(1, n + 1, n, dtype=bool)[0])
+    acts = np.where(np.arange(n) % 2 == 0, -1.6, 1.6).astype(np.float32)[:, None]  # Pendulum's [-2, 2]
+    data = OfflineDataset(frames, acts, np.zeros(n, np.float32), np.zeros(n, bool),
+                          action_space=gym.make("Pendulum-v1").action_space)
+    obs = np.zeros((1, 3), np.float32)
+    picked = {}
+    for actor in ("deterministic", "mixture"):
+        model = make_model("iql", dataset=data, temperature=0.0, train_critic=False, learning_rate=3e-3,
+                           policy_kwargs={"actor": actor})
+        model.learn(300)
+        picked[actor] = float(model.predict(obs, deterministic=True)[0][0, 0])
+    assert abs(picked["deterministic"]) < 0.3
+    assert abs(abs(picked["mixture"]) - 1.6) < 0.3
+
+
 def test_iql_train_uses_min_of_target_heads_and_v_of_next_obs(datasets):
     model = quiet(make_model("iql", dataset=datasets["iql"]))
     policy = model.policy
