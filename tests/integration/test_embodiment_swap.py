@@ -117,6 +117,15 @@ def test_smoke_config_runs_writes_results_and_resumes(tmp_path: Path) -> None:
     es.run_embodiment_swap(cfg, out, log=lambda _: None)
     assert (out / "runs" / "none-s1.json").is_file()
     assert (out / "runs" / "none-s0.json").stat().st_mtime_ns == stamps[out / "runs" / "none-s0.json"]
+    # another run folder reuses the cache's finished units (their kept models and rows), training none again
+    finals = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.final.zip")}
+    assert finals and all(p.with_suffix(".json").is_file() for p in finals)
+    es.run_embodiment_swap(cfg, tmp_path / "other_out", log=lambda _: None)
+    assert all(p.stat().st_mtime_ns == t for p, t in finals.items())
+    for unit in (out / "runs").glob("*.json"):
+        if (tmp_path / "other_out" / "runs" / unit.name).is_file() and unit.name.startswith("icvf"):
+            again = json.loads((tmp_path / "other_out" / "runs" / unit.name).read_text())
+            assert again["rows"] == json.loads(unit.read_text())["rows"]
 
 
 def test_cache_keys_follow_the_config(tmp_path: Path) -> None:

@@ -6,8 +6,8 @@ the data's states (covariate shift): the failing link is then coverage, not what
 
 Usage: ``python closed_loop.py --config CONFIG [--set KEY=VALUE ...] [--episodes 10] --unit LABEL=MODEL.zip
 [...] --json OUT.json``. Per unit and action dimension: the correlation with the expert's action and the mean
-absolute gap, on the expert's states (``expert_states``) and on the unit's own (``own_states``), with both
-rollouts' mean ``eval_score``.
+absolute gap, on the expert's states (``expert_states``) and on the unit's own (``own_states``, with how often it
+stalls where the expert drives: ``stall_share``), with both rollouts' mean ``eval_score``.
 """
 
 from __future__ import annotations
@@ -57,6 +57,15 @@ def follow(actions: np.ndarray, labels: np.ndarray) -> dict[str, list[float | No
     return {"corr": corr, "mean_abs_gap": np.abs(actions - labels).mean(0).tolist()}
 
 
+def stalls(actions: np.ndarray, labels: np.ndarray) -> dict[str, float]:
+    """How often the unit stands still where the expert would drive: the share of steps with speed (dimension 0)
+    below 0.1 in size while the expert's label is above 0.3, and how often the two drive opposite ways (both above
+    0.1). A clone that averages the expert's forwards and backwards stalls between them."""
+    played, wanted = np.abs(actions[:, 0]), np.abs(labels[:, 0])
+    opposite = (np.sign(actions[:, 0]) != np.sign(labels[:, 0])) & (played > 0.1) & (wanted > 0.1)
+    return {"stall_share": float(np.mean((played < 0.1) & (wanted > 0.3))), "opposite_share": float(np.mean(opposite))}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True)
@@ -86,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         model.policy.set_training_mode(False)
         on_expert = model.predict(states, deterministic=True)[0]
         _, own, own_labels, own_scores = rollouts(env, cfg, args.episodes, model)
-        out["units"][label] = {"expert_states": follow(on_expert, labels), "own_states": follow(own, own_labels),
+        out["units"][label] = {"expert_states": follow(on_expert, labels), "own_states": {**follow(own, own_labels), **stalls(own, own_labels)},
                                "own_score": float(np.mean(own_scores)), "own_steps": len(own)}
         print(label, json.dumps(out["units"][label]), flush=True)
     env.close()

@@ -140,12 +140,19 @@ def train_offline_unit(
 
     The model is saved atomically to ``partial`` (a .zip, with the rows beside it as .json) at every
     evaluation, so a stopped unit resumes from its last one (``resume(partial)`` reloads it); the finished
-    model is kept at :func:`final_model_path` and the partial files removed. Returns
-    the evaluation rows: ``row`` plus ``step``, the metrics ``evaluate(model)`` returns and ``seconds``.
+    model is kept at :func:`final_model_path` with its rows beside it (``*.final.json``), and the partial files
+    removed: a finished unit of the same key and steps is not trained again, whichever run folder asks for it.
+    Returns the evaluation rows: ``row`` plus ``step``, the metrics ``evaluate(model)`` returns and ``seconds``.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
     partial_rows = partial.with_suffix(".json")
+    final = final_model_path(partial)  # kept for probes and diagnoses of a finished unit (``Algo.load``)
+    final_rows = final.with_suffix(".json")
+    if final.exists() and final_rows.exists():
+        kept = json.loads(final_rows.read_text())
+        if kept.get("key") == key and kept.get("rows") and kept["rows"][-1]["step"] == steps:
+            return kept["rows"]
     rows: list[dict[str, Any]] = []
     if partial.exists() and partial_rows.exists() and json.loads(partial_rows.read_text()).get("key") == key:
         model = resume(partial)
@@ -175,11 +182,11 @@ def train_offline_unit(
         model.learn(remaining, callback=_Eval(), reset_num_timesteps=False)
     if not rows or rows[-1]["step"] != steps:
         record(model)
-    final = final_model_path(partial)  # kept for probes and diagnoses of a finished unit (``Algo.load``)
     tmp = final.with_name(final.stem + ".tmp.zip")
     tmp.parent.mkdir(parents=True, exist_ok=True)
     model.save(tmp)
     os.replace(tmp, final)
+    write_json(final_rows, {"key": key, "rows": rows})  # (atomic) after the model: rows never without it
     partial.unlink(missing_ok=True)
     partial_rows.unlink(missing_ok=True)
     return rows
