@@ -307,12 +307,14 @@ def _iql_unit_links(model: Any, held_out: np.ndarray, returns: np.ndarray, batch
     obs, act = batch["observations"], batch["actions"].astype(np.float32)
     q = _batched(policy, lambda o, a: policy.q_values(policy.q_features(o), a, target=True).min(0).values, obs, act)
     adv = q - _batched(policy, policy.value, obs)
-    r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 0 else 0.0
+    # a V constant over the frames (a dead encoder) up to float rounding has no correlation: 0, not NaN
+    r = float(np.corrcoef(v, returns)[0, 1]) if v.std() > 1e-6 * max(1.0, abs(float(v.mean()))) else 0.0
     stats = advantage_weight_stats(adv, model.temperature, model.max_weight, marked=expert)
     if expert is not None:
         stats["expert_share"] = stats.pop("marked_share")
         stats["expert_weight_share"] = stats.pop("marked_weight_share")
-    return {"v_return_r2": r * r, "v_mean": float(v.mean()), "return_mean": float(returns.mean()), **stats}
+    return {"v_return_r2": r * r, "v_mean": float(v.mean()), "v_std": float(v.std()),
+            "return_mean": float(returns.mean()), **stats}
 
 
 def cqlsac_unit_links(model: Any, raw: np.ndarray, returns: np.ndarray, test: np.ndarray, probe_actions: np.ndarray,

@@ -15,9 +15,9 @@ from pathlib import Path
 from sb3_icvf.experiments.probes import add_config_arguments, config_path, load_experiment_config
 
 SUMMARY = "embodiment swap: what each finished unit learned (IQL: V and advantage weights; CQLSAC: encoder, critic, actor)"
-COLUMNS = ("steps", "v_return_r2", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean", "share_clipped",
-           "ess_fraction", "expert_share", "expert_weight_share", "actor_action_std", "actor_features_varying",
-           "actor_gap")
+COLUMNS = ("steps", "v_return_r2", "v_std", "advantage_std", "advantage_q10", "advantage_q90", "weight_mean",
+           "share_clipped", "ess_fraction", "expert_share", "expert_weight_share", "actor_action_std",
+           "actor_features_varying", "actor_gap")
 #: a CQLSAC unit's columns (see ``embodiment_swap.cqlsac_unit_links``)
 CQLSAC_COLUMNS = ("steps", "encoder_return_r2", "q_return_r2", "data_over_random", "data_over_actor", "actor_q_gain",
                   "actor_gap_data", "zero_gap_data", "actor_action_std", "actor_features_varying", "actor_gap")
