@@ -45,12 +45,14 @@ def test_smoke_runs_writes_table3_layout_and_resumes(tmp_path: Path) -> None:
         assert 0.0 <= float(r["min_goal_cells"]) <= float(r["final_goal_cells"]) or float(r["success"]) > 0
     assert "antmaze-umaze-diverse/none/final_goal_cells" in json.loads((out / "summary.json").read_text())
     assert "Cells of the shortest path" in result["table"]
-    # every finished unit keeps its model for probes and diagnoses, and no partial files
+    # every finished unit keeps its model (for probes and diagnoses) and its rows (for another run folder), and no
+    # partial files
     from sb3_icvf.algos import IQL
 
     finals = sorted((tmp_path / "cache" / "iql").glob("*.final.zip"))
     assert len(finals) == len(cfg.arms) * len(cfg.seeds)
-    assert not [p for p in (tmp_path / "cache" / "iql").iterdir() if not p.name.endswith(".final.zip")]
+    assert all(p.with_suffix(".json").is_file() for p in finals)
+    assert not [p for p in (tmp_path / "cache" / "iql").iterdir() if not p.name.endswith((".final.zip", ".final.json"))]
     assert IQL.load(finals[0], device="cpu").num_timesteps == cfg.downstream.steps
     # a second run reuses every cached stage and unit (same keys) and gives the same table
     again = mx.run_maze(cfg, out, log=lambda _: None)
