@@ -16,7 +16,14 @@ from gymnasium import spaces
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 
-from sb3_icvf.algos.iql.policies import CnnPolicy, IQLPolicy, MlpPolicy, MultiInputPolicy
+from sb3_icvf.algos.iql.policies import (
+    CnnPolicy,
+    IQLPolicy,
+    MlpPolicy,
+    MultiInputPolicy,
+    mixture_log_prob,
+    mixture_mode,
+)
 from sb3_icvf.algos.offline import OfflineAlgorithmMixin, as_augmentation
 from sb3_icvf.data.augment import ImageAugmentation
 
@@ -160,9 +167,9 @@ class IQL(OfflineAlgorithmMixin, OffPolicyAlgorithm):
         if self.policy.actor_type == "mixture":  # the mixture's negative log-likelihood of the data's action
             if features is None:
                 features = self.policy.extract_features(obs, self.policy.pi_features_extractor)
-            with th.no_grad():
-                self._actor_batch_std = self.policy.actor_mean_from_features(features).std(0).mean()
-            return (weight * -self.policy.actor_log_prob_from_features(features, actions)).mean()
+            log_w, means, log_std = self.policy.mixture_from_features(features)  # one pass of the head
+            self._actor_batch_std = mixture_mode(log_w, means).detach().std(0).mean()
+            return (weight * -mixture_log_prob(log_w, means, log_std, actions)).mean()
         mean = self.policy.actor_mean(obs) if features is None else self.policy.actor_mean_from_features(features)
         self._actor_batch_std = mean.detach().std(0).mean()  # logged: 0 when the actor plays one action everywhere
         if self.policy.actor_type == "gaussian":

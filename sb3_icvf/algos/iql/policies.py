@@ -78,6 +78,19 @@ class ComponentRNG:
                     reset()
 
 
+def mixture_mode(log_w: th.Tensor, means: th.Tensor) -> th.Tensor:
+    """The mean of each row's most probable component, ``(B, action_dim)``: the mixture actor's action."""
+    return means[th.arange(len(means), device=means.device), log_w.argmax(-1)]
+
+
+def mixture_log_prob(log_w: th.Tensor, means: th.Tensor, log_std: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    """log pi(a | s) of a Gaussian mixture with diagonal components, ``(B,)``: log-sum-exp over the components of
+    log-weight plus log-density."""
+    z = (actions.unsqueeze(1) - means) / log_std.exp()
+    comp = -(z.square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
+    return th.logsumexp(log_w + comp, -1)
+
+
 class IQLPolicy(BasePolicy):
     """Actor, twin critic and value network for :class:`~sb3_icvf.algos.iql.IQL`.
 
@@ -259,9 +272,7 @@ class IQLPolicy(BasePolicy):
         """The actor's action from its extractor's output (detached when the extractor is shared); the mixture's:
         the mean of its most probable component."""
         if self.actor_type == "mixture":
-            logits, means, _ = self.mixture_from_features(features)
-            best = logits.argmax(-1)
-            return means[th.arange(len(best), device=best.device), best]
+            return mixture_mode(*self.mixture_from_features(features)[:2])
         if self.share_features_extractor:
             features = features.detach()
         return th.tanh(self.actor_net(features)[0])
@@ -274,14 +285,6 @@ class IQLPolicy(BasePolicy):
         k = self.n_components
         logits, rest = out[:, :k], out[:, k:].reshape(len(out), k, 2, -1)
         return th.log_softmax(logits, -1), th.tanh(rest[:, :, 0]), rest[:, :, 1].clamp(LOG_STD_MIN, LOG_STD_MAX)
-
-    def actor_log_prob_from_features(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """log pi(a | s) of the mixture actor, ``(B,)``: log-sum-exp over components of weight times diagonal
-        Gaussian density."""
-        log_w, means, log_std = self.mixture_from_features(features)
-        z = (actions.unsqueeze(1) - means) / log_std.exp()
-        comp = -(z.square() / 2 + log_std + 0.5 * math.log(2 * math.pi)).sum(-1)
-        return th.logsumexp(log_w + comp, -1)
 
     def actor_log_std(self) -> th.Tensor:
         assert self.log_std is not None
@@ -324,4 +327,4 @@ class MultiInputPolicy(IQLPolicy):
 MlpPolicy = IQLPolicy
 
 
-__all__ = ["ACTORS", "CnnPolicy", "ComponentRNG", "IQLPolicy", "MlpPolicy", "MultiInputPolicy"]
+__all__ = ["ACTORS", "CnnPolicy", "mixture_log_prob", "mixture_mode", "ComponentRNG", "IQLPolicy", "MlpPolicy", "MultiInputPolicy"]

@@ -646,19 +646,15 @@ def test_iql_shared_extractor_is_not_moved_by_the_actor(datasets):
     assert all(changed(before, extractor).values())
 
 
-def test_iql_shared_extractor_step_equals_three_passes(datasets):
-    """With one shared encoder a step computes its features once for V, Q and the actor (detached); the update
-    equals the one made by three separate passes of the encoder (the reference written out here)."""
-    import copy
-
-    pk = {"features_extractor_class": LinearExtractor, "share_features_extractor": True}
-    model = quiet(make_model("iql", dataset=datasets["iql"], policy_kwargs=pk))
+def assert_step_matches_reference(model: IQL, seed: int) -> Any:
+    """``model.train(1)`` against one IQL step written out with a separate encoder pass for V on the batch (the
+    reference, on a copy and the same sampled batch); returns the batch."""
     reference = copy.deepcopy(model)
-    np.random.seed(3)
-    th.manual_seed(3)
+    np.random.seed(seed)
+    th.manual_seed(seed)
     model.train(1, BATCH)
-    np.random.seed(3)
-    th.manual_seed(3)
+    np.random.seed(seed)
+    th.manual_seed(seed)
     r, p = reference, reference.policy
     data = r.replay_buffer.sample(BATCH)
     rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
@@ -677,13 +673,21 @@ def test_iql_shared_extractor_step_equals_three_passes(datasets):
     for (name, a), b in zip(model.policy.named_parameters(), p.parameters(), strict=True):
         if "target" not in name:
             th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
+    return data
+
+
+def test_iql_shared_extractor_step_equals_three_passes(datasets):
+    """With one shared encoder a step computes its features once for V, Q and the actor (detached); the update
+    equals the one made by three separate passes of the encoder (the reference written out here)."""
+    pk = {"features_extractor_class": LinearExtractor, "share_features_extractor": True}
+    model = quiet(make_model("iql", dataset=datasets["iql"], policy_kwargs=pk))
+    assert_step_matches_reference(model, 3)
 
 
 def test_iql_critic_shared_extractor_layout_and_step(datasets, tmp_path):
     """``share_critic_features_extractor``: V and Q read one extractor (trained by the critic's optimiser only),
     the actor its own (in the actor's optimiser only); a step equals the reference with V's pass written out, and
     the layout survives save/load."""
-    import copy
 
     pk = {"features_extractor_class": LinearExtractor, "default_features_extractor_class": LinearExtractor,
           "share_critic_features_extractor": True}
@@ -698,30 +702,7 @@ def test_iql_critic_shared_extractor_layout_and_step(datasets, tmp_path):
     assert not critic_ids & actor_ids
     assert len(critic_ids) == len({id(q) for m in (p.value_net, p.q_net, p.vf_features_extractor)
                                    for q in m.parameters()})
-    reference = copy.deepcopy(model)
-    np.random.seed(4)
-    th.manual_seed(4)
-    model.train(1, BATCH)
-    np.random.seed(4)
-    th.manual_seed(4)
-    r, rp = reference, reference.policy
-    data = r.replay_buffer.sample(BATCH)
-    rewards, dones = data.rewards.squeeze(1), data.dones.squeeze(1)
-    q_features = rp.q_features(data.observations)
-    with th.no_grad():
-        target_q = rp.q_values(q_features, data.actions, target=True).min(0).values
-        next_v = rp.value(data.next_observations)
-    v = rp.value(data.observations)  # a second pass of the shared encoder: the same features
-    loss = (r.value_loss(v, target_q) + r.critic_loss(rp.q_values(q_features, data.actions), rewards, dones, next_v)
-            + r.actor_loss(data.observations, data.actions, (target_q - v).detach()))
-    rp.critic_optimizer.zero_grad(set_to_none=True)
-    rp.actor_optimizer.zero_grad(set_to_none=True)
-    loss.backward()
-    rp.critic_optimizer.step()
-    rp.actor_optimizer.step()
-    for (name, a), b in zip(model.policy.named_parameters(), rp.parameters(), strict=True):
-        if "target" not in name:
-            th.testing.assert_close(a, b, rtol=1e-5, atol=1e-7, msg=name)
+    data = assert_step_matches_reference(model, 4)
     model.save(tmp_path / "critic_shared.zip")
     loaded = IQL.load(tmp_path / "critic_shared.zip", device="cpu")
     assert loaded.policy.qf_features_extractor is loaded.policy.vf_features_extractor
